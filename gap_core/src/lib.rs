@@ -48,6 +48,7 @@ pub mod stream;
 pub mod tool;
 pub mod types;
 pub mod value;
+pub mod world;
 
 pub use context::{CallRecorder, Publisher, ToolContext};
 pub use error::{FailureKind, ToolError};
