@@ -43,6 +43,7 @@
 
 pub mod context;
 pub mod error;
+pub mod msgpack;
 pub mod registry;
 pub mod stream;
 pub mod tool;

@@ -5,6 +5,14 @@
 //! predicates then ask questions of it (`is_in`, `is_grasped`, `is_settled` ...). Everything is in
 //! the world frame, metres and radians. A real robot has no snapshot, so checkpoints are skipped.
 
+use futures::future::BoxFuture;
+
+/// Supplies world snapshots for checkpoints (the simulator does; real robots do not).
+pub trait WorldSource: Send + Sync {
+    /// A snapshot now, or `None` when the connector cannot observe the world state.
+    fn snapshot(&self) -> BoxFuture<'_, Option<World>>;
+}
+
 /// An axis-aligned box in the world frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Aabb {

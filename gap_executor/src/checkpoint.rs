@@ -24,8 +24,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use futures::future::BoxFuture;
 use gap_core::ValueMap;
+pub use gap_core::world::WorldSource;
 use gap_core::world::{Body, Robot, World};
 use rhai::{Dynamic, Engine, EvalAltResult, FnPtr, NativeCallContext};
 
@@ -51,11 +51,6 @@ impl std::str::FromStr for CheckpointMode {
             other => Err(format!("checkpoint mode must be off, warn or raise, not '{other}'")),
         }
     }
-}
-
-/// Supplies world snapshots (the simulator does; real robots do not).
-pub trait WorldSource: Send + Sync {
-    fn snapshot(&self) -> BoxFuture<'_, Option<World>>;
 }
 
 /// The verdict of one checkpoint.

@@ -1,0 +1,45 @@
+//! `gap_connector_sim`: the embedded MuJoCo tabletop simulator of gap.
+//!
+//! A Franka Panda-class arm (real Panda kinematics from `assets/panda.urdf`, primitive geometry,
+//! gravity-compensated joint servos and a parallel gripper) stands at a table with a basket and
+//! ten grocery objects. Seeded task families (`tabletop/pick_place`, `tabletop/posvar`,
+//! `tabletop/distractors`, `tabletop/basket_swap`) place the objects; two cameras
+//! (`agentview`, `robot0_eye_in_hand`) render RGB, depth and segmentation offscreen on EGL.
+//!
+//! The main type is [`Sim`]:
+//! - [`Sim::reset`] loads a task deterministically;
+//! - motion: [`Sim::move_to_joints`], [`Sim::go_to_pose`], [`Sim::go_to_pose_cartesian`],
+//!   [`Sim::execute_trajectory`], [`Sim::go_home`], [`Sim::open_gripper`],
+//!   [`Sim::close_gripper`], [`Sim::step`], [`Sim::apply_policy_action`] (20 Hz OSC_POSE);
+//! - state: [`Sim::joint_state`], [`Sim::ee_pose`], [`Sim::gripper_fraction`],
+//!   [`Sim::camera_pose`], [`Sim::intrinsics`], [`Sim::render`];
+//! - ground truth: [`Sim::world_snapshot`] (bodies, AABBs, contacts, basket cavity) and
+//!   [`Sim::check_success`]; video via [`Sim::enable_video`] / [`Sim::save_video`].
+//!
+//! How it fits: this crate is a plain library with no gap dependency. A thin layer registers
+//! its operations as the reserved `robot.*` / `sim.*` tools in gap_core's `ToolRegistry`; the
+//! executor never depends on it. [`kinematics`] is usable on its own (URDF FK/IK with nalgebra).
+//!
+//! Conventions: SI units, radians, world frame = robot base frame (z up, table top at z = 0),
+//! quaternions **wxyz**, camera poses camera-to-world in the OpenCV optical convention.
+//! Needs libmujoco 3.17.0 from `scripts/setup_mujoco.sh`.
+#![deny(missing_docs)]
+
+pub mod camera;
+pub mod control;
+pub mod error;
+pub mod kinematics;
+pub mod pose;
+pub mod scene;
+pub mod sim;
+pub mod task;
+pub mod world;
+
+pub use camera::{CameraFrame, RenderRequest, VideoReport};
+pub use control::{MotionOutcome, StepOutcome};
+pub use error::{Result, SimError};
+pub use kinematics::{ArmJoints, ArmKinematics, IkOptions, IkSolution};
+pub use pose::Pose;
+pub use sim::{JointState, Sim, SimConfig};
+pub use task::{TaskFamily, TaskSpec};
+pub use world::{Aabb, BodyState, Contact, Region, RobotState, SuccessReport, WorldSnapshot};
