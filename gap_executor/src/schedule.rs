@@ -633,12 +633,14 @@ fn visit_node(run: Arc<Run>, id: ScopeId, name: String, node: NodeDef, outputs: 
                 trace.request_recorded(&trace_id, tool);
             }
             let timeout = node.timeout_s.map(Duration::from_secs_f64).or(run.inner.options.default_node_timeout);
-            let body = node_body(run.clone(), id.clone(), name.clone(), trace_id.clone(), node.clone(), inputs, cancel.clone());
+            let mut body = Box::pin(node_body(run.clone(), id.clone(), name.clone(), trace_id.clone(), node.clone(), inputs, cancel.clone()));
             match timeout {
-                Some(limit) => match tokio::time::timeout(limit, body).await {
+                Some(limit) => match tokio::time::timeout(limit, &mut body).await {
                     Ok(r) => r,
                     Err(_) => {
+                        // Let a cooperative tool see the cancellation and stop cleanly.
                         cancel.cancel();
+                        let _ = tokio::time::timeout(run.inner.options.stream_grace, body).await;
                         Err(ExecError::Timeout { secs: limit.as_secs_f64() })
                     }
                 },

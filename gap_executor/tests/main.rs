@@ -1,1 +1,5 @@
+//! The one integration-test binary of gap_executor (one link, many areas).
 
+mod support;
+
+mod executor_semantics;

@@ -1,0 +1,4 @@
+// R3: the entry point is called main, not run.
+fn main(ctx, inputs) {
+    #{ text: inputs.text }
+}
