@@ -535,9 +535,9 @@ fn collect_assets(prefix: &str, value: &Value, out: &mut Vec<(String, Asset)>) {
         Value::Array(a) => {
             let shape = a.shape();
             match (a.dtype(), shape) {
-                (DType::U8, [_, _, 3]) => out.push((format!("{prefix}_rgb.png"), Asset::Rgb(a.clone()))),
-                (DType::U8 | DType::Bool, [_, _]) => out.push((format!("{prefix}_mask.png"), Asset::Mask(a.clone()))),
-                (DType::F32, [_, _]) => out.push((format!("{prefix}_depth.npy"), Asset::Npy(a.clone()))),
+                (DType::U8, [_, _, 3]) => out.push((asset_name(prefix, "rgb", "png"), Asset::Rgb(a.clone()))),
+                (DType::U8 | DType::Bool, [_, _]) => out.push((asset_name(prefix, "mask", "png"), Asset::Mask(a.clone()))),
+                (DType::F32, [_, _]) => out.push((asset_name(prefix, "depth", "npy"), Asset::Npy(a.clone()))),
                 _ if a.len() >= SUMMARY_MIN_ELEMENTS => out.push((format!("{prefix}.npy"), Asset::Npy(a.clone()))),
                 _ => {}
             }
@@ -546,7 +546,7 @@ fn collect_assets(prefix: &str, value: &Value, out: &mut Vec<(String, Asset)>) {
             if let Some(Value::Array(points)) = m.get("points") {
                 if matches!(points.shape(), [_, 3]) && !points.is_empty() {
                     let colors = m.get("colors").and_then(Value::as_array).cloned();
-                    out.push((format!("{prefix}_cloud.npz"), Asset::Cloud { points: points.clone(), colors }));
+                    out.push((asset_name(prefix, "cloud", "npz"), Asset::Cloud { points: points.clone(), colors }));
                     return;
                 }
             }
@@ -562,6 +562,12 @@ fn collect_assets(prefix: &str, value: &Value, out: &mut Vec<(String, Asset)>) {
         }
         _ => {}
     }
+}
+
+/// `<prefix>_<kind>.<ext>`, without repeating a kind the prefix already ends with
+/// (`output_rgb` → `output_rgb.png`, not `output_rgb_rgb.png`).
+fn asset_name(prefix: &str, kind: &str, ext: &str) -> String {
+    if prefix.ends_with(&format!("_{kind}")) { format!("{prefix}.{ext}") } else { format!("{prefix}_{kind}.{ext}") }
 }
 
 fn write_png(path: &Path, a: &NdArray, color: png::ColorType) -> std::io::Result<()> {

@@ -106,13 +106,6 @@ async fn without_on_error_a_failure_aborts_and_recovery_still_runs() {
     assert_eq!(ran.dag()["status"], "error");
 }
 
-const LOOP_ROUTER: &str = r#"
-fn run(ctx, inputs) {
-    let n = inputs.count + 1;
-    #{ count: n, route: if n >= inputs.limit { "stop" } else { "again" } }
-}
-"#;
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn visit_cap_stops_a_runaway_loop() {
     let log = Arc::new(Log::default());
@@ -141,14 +134,6 @@ async fn conditional_edge_back_reopens_the_loop_body() {
         json!([["START", "tick"], ["tick", "check"], ["finished", "END"]]),
         json!({"conditional_edges": {"check": {"router_field": "verdict", "mapping": {"more": "tick", "enough": "finished"}}}}),
     );
-    let counter = r#"
-fn run(ctx, inputs) {
-    let visits = ctx.tool("test.echo", #{ probe: true });
-    // Count visits through the trace of sub-calls: each visit of `check` calls echo once.
-    #{ verdict: if ctx.node_id() == "sg.check" && inputs.tick != () { "more" } else { "enough" } }
-}
-"#;
-    let _ = counter;
     // A router-free loop: `check` counts its own visits with a persistent counter tool.
     let mut reg = registry(&log);
     let visits = Arc::new(std::sync::atomic::AtomicI64::new(0));
@@ -186,33 +171,23 @@ async fn loops_across_subgraph_visits_carry_outputs() {
         "subgraphs": {"step_sg": {
             "skill": "generic",
             "inputs": {"count": "int", "limit": "int"},
-            "outputs": {"count": {"$ref": "route.count"}},
+            "outputs": {"count": {"$ref": "inc.count"}},
             "nodes": {
-                "route": {"type": "router", "script": "scripts/loop.rhai", "inputs": {"count": {"$ref": "in.count"}, "limit": {"$ref": "in.limit"}}},
+                "inc": {"type": "script", "script": "scripts/inc.rhai", "inputs": {"count": {"$ref": "in.count"}}},
+                "route": {"type": "router", "script": "scripts/loop.rhai", "inputs": {"count": {"$ref": "inc.count"}, "limit": {"$ref": "in.limit"}}},
                 "again": {"type": "noop"},
                 "stop": {"type": "noop"}
             },
-            "edges": [["START", "route"], ["again", "END"], ["stop", "END"]],
+            "edges": [["START", "inc"], ["inc", "route"], ["again", "END"], ["stop", "END"]],
             "conditional_edges": {"route": {"router_field": null, "mapping": {"again": "again", "stop": "stop"}}},
             "exit": {"router_field": null, "success_values": ["again", "stop"]}
         }}
     });
-    let router = LOOP_ROUTER.replace("#{ count: n, route:", "#{ count: n, route:");
     let mut inputs = ValueMap::new();
     inputs.insert("count".into(), 0.into());
     inputs.insert("limit".into(), 5.into());
-    // The router's stored output is its route string, so the count travels via a script node.
-    let wf = {
-        let mut wf = wf;
-        wf["subgraphs"]["step_sg"]["nodes"]["inc"] = json!({"type": "script", "script": "scripts/inc.rhai", "inputs": {"count": {"$ref": "in.count"}, "limit": {"$ref": "in.limit"}}});
-        wf["subgraphs"]["step_sg"]["nodes"]["route"]["inputs"] = json!({"count": {"$ref": "inc.count"}, "limit": {"$ref": "in.limit"}});
-        wf["subgraphs"]["step_sg"]["edges"] = json!([["START", "inc"], ["inc", "route"], ["again", "END"], ["stop", "END"]]);
-        wf["subgraphs"]["step_sg"]["outputs"] = json!({"count": {"$ref": "inc.count"}});
-        wf
-    };
     let inc = "fn run(ctx, inputs) { #{ count: inputs.count + 1 } }";
     let route = "fn run(ctx, inputs) { #{ route: if inputs.count >= inputs.limit { \"stop\" } else { \"again\" } } }";
-    let _ = router;
     let ran = run_with(wf, &[("inc.rhai", inc), ("loop.rhai", route)], registry(&log), opts(), inputs, CancellationToken::new()).await;
     assert!(ran.outcome.success, "{}", ran.error());
     assert_eq!(ran.outcome.outputs["step_sg"]["count"], gap_core::Value::Int(5));

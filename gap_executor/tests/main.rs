@@ -3,3 +3,5 @@
 mod support;
 
 mod executor_semantics;
+mod bundle_stdio;
+mod trace_layout;

@@ -1,4 +1,5 @@
-# spec §12, example B: on_error and a field-routed conditional edge: the same workflow as workflow.json, in YAML.
+# spec §12, example B: on_error and a field-routed conditional edge
+# The YAML twin of workflow.json (the tests check both load to the same document).
 version: 3
 meta: {name: fetch_cup}
 nodes:

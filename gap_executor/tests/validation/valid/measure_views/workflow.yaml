@@ -1,4 +1,5 @@
-# spec §13, example C: router with Send fan-out: the same workflow as workflow.json, in YAML.
+# spec §13, example C: router with Send fan-out
+# The YAML twin of workflow.json (the tests check both load to the same document).
 version: 3
 meta: {name: measure_views}
 nodes:

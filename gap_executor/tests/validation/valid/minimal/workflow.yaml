@@ -1,4 +1,5 @@
-# minimal: the same workflow as workflow.json, in YAML.
+# minimal
+# The YAML twin of workflow.json (the tests check both load to the same document).
 version: 3
 meta: {name: minimal, description: the workflow every invalid/ entry is a one-rule mutation of}
 nodes:

@@ -1,4 +1,5 @@
-# spec §11, example A: linear tool chain: the same workflow as workflow.json, in YAML.
+# spec §11, example A: linear tool chain
+# The YAML twin of workflow.json (the tests check both load to the same document).
 version: 3
 meta: {name: where_is_the_hand}
 nodes:
