@@ -57,20 +57,9 @@ pub struct RunArgs {
     pub quiet: bool,
 }
 
-/// Attaches a robot connector to a run (the simulator links one in; the library does not).
-pub trait ConnectorFactory {
-    /// Registers the connector's tools for `spec` (`--sim` value); returns its world source.
-    fn attach_sim(&self, spec: &str, registry: &mut ToolRegistry) -> Result<Option<Arc<dyn WorldSource>>, String>;
-}
-
-/// Used when no connector is linked in.
-pub struct NoConnector;
-
-impl ConnectorFactory for NoConnector {
-    fn attach_sim(&self, _spec: &str, _registry: &mut ToolRegistry) -> Result<Option<Arc<dyn WorldSource>>, String> {
-        Err("this build has no embedded simulator (build gap_executor with the 'sim' feature)".into())
-    }
-}
+/// Attaches the embedded simulator for a `--sim` spec: registers its tools and returns its world
+/// source. The binaries pass `gap_connector_sim::attach`; the library never links a connector.
+pub type AttachSim = fn(&str, &mut ToolRegistry) -> Result<Arc<dyn WorldSource>, String>;
 
 /// Why the command stopped early.
 #[derive(Debug)]
@@ -150,9 +139,12 @@ pub struct Setup {
 }
 
 /// Builds the registry: the simulator (if `--sim`), then every `--tools` bundle.
-pub async fn setup(args: &RunArgs, connectors: &dyn ConnectorFactory, mut registry: ToolRegistry) -> Result<Setup, CliError> {
+pub async fn setup(args: &RunArgs, attach_sim: Option<AttachSim>, mut registry: ToolRegistry) -> Result<Setup, CliError> {
     let world = match &args.sim {
-        Some(spec) => connectors.attach_sim(spec, &mut registry).map_err(|e| CliError::Failed(format!("--sim {spec}: {e}")))?,
+        Some(spec) => {
+            let attach = attach_sim.ok_or_else(|| CliError::Usage("--sim needs the embedded simulator; this build has none (enable the 'sim' feature)".into()))?;
+            Some(attach(spec, &mut registry).map_err(|e| CliError::Failed(format!("--sim {spec}: {e}")))?)
+        }
         None => None,
     };
     let mut bundles = Vec::new();
@@ -166,8 +158,8 @@ pub async fn setup(args: &RunArgs, connectors: &dyn ConnectorFactory, mut regist
 }
 
 /// Runs the command; returns the process exit code.
-pub async fn run(args: RunArgs, connectors: &dyn ConnectorFactory, registry: ToolRegistry) -> u8 {
-    match run_inner(&args, connectors, registry).await {
+pub async fn run(args: RunArgs, attach_sim: Option<AttachSim>, registry: ToolRegistry) -> u8 {
+    match run_inner(&args, attach_sim, registry).await {
         Ok(code) => code,
         Err(CliError::Usage(m)) => {
             eprintln!("error: {m}");
@@ -185,11 +177,11 @@ pub async fn run(args: RunArgs, connectors: &dyn ConnectorFactory, registry: Too
     }
 }
 
-async fn run_inner(args: &RunArgs, connectors: &dyn ConnectorFactory, registry: ToolRegistry) -> Result<u8, CliError> {
+async fn run_inner(args: &RunArgs, attach_sim: Option<AttachSim>, registry: ToolRegistry) -> Result<u8, CliError> {
     let mode: CheckpointMode = args.checkpoints.parse().map_err(CliError::Usage)?;
     let inputs = parse_inputs(&args.inputs)?;
     let wf = load(args)?;
-    let setup = setup(args, connectors, registry).await?;
+    let setup = setup(args, attach_sim, registry).await?;
     let code = if args.validate_only {
         validate_only(args, &wf, &setup, &inputs)
     } else {

@@ -5,3 +5,5 @@ mod support;
 mod executor_semantics;
 mod bundle_stdio;
 mod trace_layout;
+mod validation;
+mod cli_run_graph;

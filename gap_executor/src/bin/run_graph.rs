@@ -14,23 +14,6 @@ struct Cli {
     run: RunArgs,
 }
 
-#[cfg(feature = "sim")]
-mod sim {
-    use std::sync::Arc;
-
-    use gap_core::ToolRegistry;
-    use gap_core::world::WorldSource;
-
-    /// Attaches the embedded MuJoCo simulator.
-    pub struct EmbeddedSim;
-
-    impl gap_executor::cli::ConnectorFactory for EmbeddedSim {
-        fn attach_sim(&self, spec: &str, registry: &mut ToolRegistry) -> Result<Option<Arc<dyn WorldSource>>, String> {
-            gap_connector_sim::attach(spec, registry).map(Some).map_err(|e| e.to_string())
-        }
-    }
-}
-
 fn main() -> ExitCode {
     let args = Cli::parse();
     cli::init_logging();
@@ -42,8 +25,8 @@ fn main() -> ExitCode {
         }
     };
     #[cfg(feature = "sim")]
-    let connectors = sim::EmbeddedSim;
+    let attach_sim: Option<cli::AttachSim> = Some(gap_connector_sim::attach);
     #[cfg(not(feature = "sim"))]
-    let connectors = cli::NoConnector;
-    ExitCode::from(runtime.block_on(cli::run(args.run, &connectors, ToolRegistry::new())))
+    let attach_sim: Option<cli::AttachSim> = None;
+    ExitCode::from(runtime.block_on(cli::run(args.run, attach_sim, ToolRegistry::new())))
 }
