@@ -90,10 +90,9 @@ impl ToolContext {
                 p.publish(value);
                 Ok(())
             }
-            None => Err(ToolError::failed(
-                self.node_id.to_string(),
-                "publish() called from a node that is not streaming",
-            )),
+            None => {
+                Err(ToolError::failed(self.node_id.to_string(), "publish() called from a node that is not streaming"))
+            }
         }
     }
 

@@ -125,7 +125,8 @@ mod tests {
 
     #[test]
     fn guard_and_cancel_are_terminal() {
-        let g = ToolError::GuardLimitExceeded { category: "sim_step".into(), tool: "sim.step".into(), count: 3, limit: 2 };
+        let g =
+            ToolError::GuardLimitExceeded { category: "sim_step".into(), tool: "sim.step".into(), count: 3, limit: 2 };
         assert!(g.is_terminal());
         assert!(ToolError::Cancelled.is_terminal());
         assert!(g.to_string().contains("(3/2)"));

@@ -102,7 +102,9 @@ pub fn from_msgpack(m: M) -> Result<Value, MsgpackError> {
             }
             Value::Map(out)
         }
-        M::Ext(tag, data) => Value::map([("ext_type", Value::Int(i64::from(tag))), ("data", Value::Bytes(Arc::new(data)))]),
+        M::Ext(tag, data) => {
+            Value::map([("ext_type", Value::Int(i64::from(tag))), ("data", Value::Bytes(Arc::new(data)))])
+        }
     })
 }
 
@@ -110,7 +112,8 @@ fn decode_ndarray(map: Vec<(String, M)>) -> Result<NdArray, MsgpackError> {
     let field = |name: &str| map.iter().find(|(k, _)| k == name).map(|(_, v)| v);
     let bad = |why: &str| MsgpackError::Array(why.to_string());
     let dtype_text = field("dtype").and_then(|d| d.as_str()).ok_or_else(|| bad("missing dtype"))?;
-    let dtype = DType::parse(dtype_text).ok_or_else(|| MsgpackError::Array(format!("unsupported dtype {dtype_text:?}")))?;
+    let dtype =
+        DType::parse(dtype_text).ok_or_else(|| MsgpackError::Array(format!("unsupported dtype {dtype_text:?}")))?;
     let shape: Vec<usize> = field("shape")
         .and_then(|s| s.as_array())
         .ok_or_else(|| bad("missing shape"))?
@@ -164,13 +167,22 @@ mod tests {
 
     #[test]
     fn npgeneric_decodes_to_scalar() {
-        let m = M::Map(vec![(bin_key("__npgeneric__"), M::Boolean(true)), (bin_key("data"), M::F64(0.5)), (bin_key("dtype"), M::from("<f8"))]);
+        let m = M::Map(vec![
+            (bin_key("__npgeneric__"), M::Boolean(true)),
+            (bin_key("data"), M::F64(0.5)),
+            (bin_key("dtype"), M::from("<f8")),
+        ]);
         assert_eq!(from_msgpack(m).unwrap(), Value::Float(0.5));
     }
 
     #[test]
     fn bad_arrays_are_errors_not_panics() {
-        let m = M::Map(vec![(bin_key("__ndarray__"), M::Boolean(true)), (bin_key("data"), M::Binary(vec![0; 3])), (bin_key("dtype"), M::from("<f4")), (bin_key("shape"), M::Array(vec![M::from(2)]))]);
+        let m = M::Map(vec![
+            (bin_key("__ndarray__"), M::Boolean(true)),
+            (bin_key("data"), M::Binary(vec![0; 3])),
+            (bin_key("dtype"), M::from("<f4")),
+            (bin_key("shape"), M::Array(vec![M::from(2)])),
+        ]);
         assert!(from_msgpack(m).is_err());
         assert!(decode(&[0xc1]).is_err());
     }

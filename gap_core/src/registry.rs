@@ -209,7 +209,8 @@ impl ToolRegistry {
 
 fn is_bundle_name(s: &str) -> bool {
     !s.is_empty()
-        && s.split('-').all(|part| !part.is_empty() && part.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit()))
+        && s.split('-')
+            .all(|part| !part.is_empty() && part.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit()))
 }
 
 fn is_function_name(s: &str) -> bool {
@@ -232,9 +233,7 @@ pub fn check_name(name: &str, provider: &Provider) -> Result<(), RegistryError> 
     }
     let reserved = RESERVED_NAMESPACES.contains(&namespace);
     match provider {
-        Provider::Connector(_) if !reserved => {
-            Err(bad("connector tools must be under 'robot.' or 'sim.'"))
-        }
+        Provider::Connector(_) if !reserved => Err(bad("connector tools must be under 'robot.' or 'sim.'")),
         Provider::Connector(_) => Ok(()),
         _ if reserved => Err(RegistryError::Reserved { name: name.to_string(), namespace: namespace.to_string() }),
         Provider::Bundle(bundle) if bundle != namespace => {
@@ -251,10 +250,9 @@ mod tests {
     use tokio_util::sync::CancellationToken;
 
     fn noop(name: &str, tags: &[&str]) -> Arc<dyn Tool> {
-        Arc::new(FnTool::new(
-            ToolDescriptor::new(name, "").with_tags(tags.iter().copied()),
-            |_, _| Box::pin(async { Ok(Value::Null) }),
-        ))
+        Arc::new(FnTool::new(ToolDescriptor::new(name, "").with_tags(tags.iter().copied()), |_, _| {
+            Box::pin(async { Ok(Value::Null) })
+        }))
     }
 
     #[test]

@@ -70,12 +70,7 @@ impl ToolDescriptor {
     }
 
     fn required(&self) -> impl Iterator<Item = &str> {
-        self.input_schema
-            .get("required")
-            .and_then(|r| r.as_array())
-            .into_iter()
-            .flatten()
-            .filter_map(|v| v.as_str())
+        self.input_schema.get("required").and_then(|r| r.as_array()).into_iter().flatten().filter_map(|v| v.as_str())
     }
 
     /// Whether the tool accepts arguments outside its declared properties.
@@ -121,10 +116,10 @@ impl ToolDescriptor {
             problems.push(format!("missing required parameter '{key}'"));
         }
         for (key, value) in args {
-            if let (Some(prop), true) = (props.get(key), is_literal(key)) {
-                if let Some(problem) = type_problem(prop, value) {
-                    problems.push(format!("parameter '{key}': {problem}"));
-                }
+            if let (Some(prop), true) = (props.get(key), is_literal(key))
+                && let Some(problem) = type_problem(prop, value)
+            {
+                problems.push(format!("parameter '{key}': {problem}"));
             }
         }
         problems
@@ -133,10 +128,10 @@ impl ToolDescriptor {
 
 /// Why `value` does not satisfy the `type`/`enum` keywords of `prop`, if it does not.
 fn type_problem(prop: &serde_json::Value, value: &Value) -> Option<String> {
-    if let Some(allowed) = prop.get("enum").and_then(|e| e.as_array()) {
-        if !allowed.iter().any(|a| Value::from(a) == *value) {
-            return Some(format!("{} is not one of {}", value.to_json(), serde_json::Value::Array(allowed.clone())));
-        }
+    if let Some(allowed) = prop.get("enum").and_then(|e| e.as_array())
+        && !allowed.iter().any(|a| Value::from(a) == *value)
+    {
+        return Some(format!("{} is not one of {}", value.to_json(), serde_json::Value::Array(allowed.clone())));
     }
     let types: Vec<&str> = match prop.get("type") {
         Some(serde_json::Value::String(t)) => vec![t.as_str()],

@@ -161,11 +161,7 @@ impl Value {
 }
 
 fn format_float(f: f64) -> String {
-    if f.fract() == 0.0 && f.is_finite() && f.abs() < 1e16 {
-        format!("{f:.1}")
-    } else {
-        f.to_string()
-    }
+    if f.fract() == 0.0 && f.is_finite() && f.abs() < 1e16 { format!("{f:.1}") } else { f.to_string() }
 }
 
 impl From<&serde_json::Value> for Value {
@@ -370,12 +366,7 @@ impl NdArray {
     pub fn from_bytes(dtype: DType, shape: Vec<usize>, data: Vec<u8>) -> Result<Self, ArrayError> {
         let expected = shape.iter().product::<usize>() * dtype.size();
         if expected != data.len() {
-            return Err(ArrayError::SizeMismatch {
-                shape,
-                dtype: dtype.name(),
-                expected,
-                actual: data.len(),
-            });
+            return Err(ArrayError::SizeMismatch { shape, dtype: dtype.name(), expected, actual: data.len() });
         }
         Ok(NdArray { dtype, shape, data: Arc::new(data) })
     }
@@ -456,20 +447,14 @@ impl NdArray {
                 serde_json::Number::from_f64(x).map_or(serde_json::Value::Null, serde_json::Value::Number)
             }
         };
-        fn nest(
-            shape: &[usize],
-            flat: &[f64],
-            scalar: &dyn Fn(f64) -> serde_json::Value,
-        ) -> serde_json::Value {
+        fn nest(shape: &[usize], flat: &[f64], scalar: &dyn Fn(f64) -> serde_json::Value) -> serde_json::Value {
             match shape {
                 [] => flat.first().map_or(serde_json::Value::Null, |x| scalar(*x)),
                 [n] => serde_json::Value::Array(flat.iter().take(*n).map(|x| scalar(*x)).collect()),
                 [n, rest @ ..] => {
                     let stride: usize = rest.iter().product();
                     serde_json::Value::Array(
-                        (0..*n)
-                            .map(|i| nest(rest, flat.get(i * stride..).unwrap_or(&[]), scalar))
-                            .collect(),
+                        (0..*n).map(|i| nest(rest, flat.get(i * stride..).unwrap_or(&[]), scalar)).collect(),
                     )
                 }
             }

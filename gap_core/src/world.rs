@@ -138,7 +138,8 @@ impl World {
             [_, _, ..] => return Err(not_found(true)),
             [] => {}
         }
-        let sharing: Vec<&Body> = self.bodies.iter().filter(|b| slug(&b.name).split('_').any(|p| tokens.contains(&p))).collect();
+        let sharing: Vec<&Body> =
+            self.bodies.iter().filter(|b| slug(&b.name).split('_').any(|p| tokens.contains(&p))).collect();
         match sharing.as_slice() {
             [one] => Ok(one),
             [] => Err(not_found(false)),
@@ -205,7 +206,10 @@ impl World {
     pub fn is_in(&self, body: &Body, container: &Body, require_contact: bool, tol_xy_m: f64, tol_z_m: f64) -> bool {
         let cavity = container.cavity.unwrap_or(container.aabb);
         let inside = cavity.contains_point(body.aabb.center(), tol_xy_m, tol_z_m);
-        let touching = !require_contact || self.contacts_of(&body.name).any(|n| n == container.name || n.starts_with(&format!("{}_", container.name)));
+        let touching = !require_contact
+            || self
+                .contacts_of(&body.name)
+                .any(|n| n == container.name || n.starts_with(&format!("{}_", container.name)));
         inside && touching
     }
 
@@ -215,7 +219,8 @@ impl World {
     }
 
     pub fn is_above(&self, body: &Body, other: &Body, min_clearance_m: f64, require_xy_overlap: bool) -> bool {
-        body.aabb.min[2] >= other.aabb.max[2] + min_clearance_m && (!require_xy_overlap || body.aabb.xy_overlaps(&other.aabb))
+        body.aabb.min[2] >= other.aabb.max[2] + min_clearance_m
+            && (!require_xy_overlap || body.aabb.xy_overlaps(&other.aabb))
     }
 
     /// The body's centre lies over (in XY) or inside a region.
@@ -283,8 +288,17 @@ pub fn stub_world(body_names: &[&str], container_names: &[&str]) -> World {
         cavity: cavity.then_some(Aabb { min: [-0.04, -0.04, 0.01], max: [0.04, 0.04, 0.09] }),
     };
     World {
-        bodies: body_names.iter().map(|n| cube(n, false)).chain(container_names.iter().map(|n| cube(n, true))).collect(),
-        robot: Robot { joint_pos: vec![0.0; 7], gripper_open_fraction: 1.0, ee_quaternion_wxyz: [1.0, 0.0, 0.0, 0.0], ..Default::default() },
+        bodies: body_names
+            .iter()
+            .map(|n| cube(n, false))
+            .chain(container_names.iter().map(|n| cube(n, true)))
+            .collect(),
+        robot: Robot {
+            joint_pos: vec![0.0; 7],
+            gripper_open_fraction: 1.0,
+            ee_quaternion_wxyz: [1.0, 0.0, 0.0, 0.0],
+            ..Default::default()
+        },
         ..Default::default()
     }
 }

@@ -22,7 +22,9 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use futures::future::BoxFuture;
-use gap_core::{FailureKind, Provider, Tool, ToolContext, ToolDescriptor, ToolError, ToolRegistry, Value, ValueMap, msgpack};
+use gap_core::{
+    FailureKind, Provider, Tool, ToolContext, ToolDescriptor, ToolError, ToolRegistry, Value, ValueMap, msgpack,
+};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::process::{Child, ChildStdin, ChildStdout, Command};
 use tokio::sync::{mpsc, oneshot};
@@ -62,7 +64,8 @@ pub struct BundleManifest {
 /// Splits `SKILL.md` into its YAML frontmatter and body.
 pub fn split_frontmatter(text: &str) -> Result<(&str, &str), String> {
     let rest = text.strip_prefix("---").ok_or("the first line must be '---' (YAML frontmatter)")?;
-    let rest = rest.strip_prefix('\n').or_else(|| rest.strip_prefix("\r\n")).ok_or("the first line must be exactly '---'")?;
+    let rest =
+        rest.strip_prefix('\n').or_else(|| rest.strip_prefix("\r\n")).ok_or("the first line must be exactly '---'")?;
     let end = rest.find("\n---").ok_or("the frontmatter is not closed by a '---' line")?;
     let body = rest[end + 4..].trim_start_matches(['\r', '\n']);
     Ok((&rest[..end], body))
@@ -74,33 +77,48 @@ pub fn read_manifest(dir: &Path) -> Result<BundleManifest, BundleError> {
     let err = |message: String| BundleError::Manifest { file: file.clone(), message };
     let text = std::fs::read_to_string(&file).map_err(|e| err(format!("cannot read: {e}")))?;
     let (front, _) = split_frontmatter(&text).map_err(|m| err(m.to_string()))?;
-    let yaml: serde_json::Value = serde_yaml_ng::from_str(front).map_err(|e| err(format!("invalid YAML frontmatter: {e}")))?;
+    let yaml: serde_json::Value =
+        serde_yaml_ng::from_str(front).map_err(|e| err(format!("invalid YAML frontmatter: {e}")))?;
     let name = yaml.get("name").and_then(|v| v.as_str()).ok_or_else(|| err("missing key 'name'".into()))?.to_string();
     let dir_name = dir.file_name().and_then(|n| n.to_str()).unwrap_or_default();
     if name != dir_name {
         return Err(err(format!("key 'name': '{name}' must equal the directory name '{dir_name}'")));
     }
-    if gap_core::registry::check_name(&format!("{name}.x"), &Provider::Bundle(name.clone())).is_err() || name.len() > 64 {
-        return Err(err(format!("key 'name': '{name}' must be lowercase letters, digits and single hyphens, at most 64 characters")));
+    if gap_core::registry::check_name(&format!("{name}.x"), &Provider::Bundle(name.clone())).is_err() || name.len() > 64
+    {
+        return Err(err(format!(
+            "key 'name': '{name}' must be lowercase letters, digits and single hyphens, at most 64 characters"
+        )));
     }
     let description = yaml.get("description").and_then(|v| v.as_str()).unwrap_or_default().to_string();
-    let serving = yaml.pointer("/gap/serving").ok_or_else(|| err("missing key 'gap.serving' (an out-of-process bundle declares how to start it)".into()))?;
+    let serving = yaml
+        .pointer("/gap/serving")
+        .ok_or_else(|| err("missing key 'gap.serving' (an out-of-process bundle declares how to start it)".into()))?;
     let serving = serving.as_object().ok_or_else(|| err("key 'gap.serving' must be a map".into()))?;
     for key in serving.keys() {
         if !["command", "protocol", "env", "requires_gpu", "weights_uri"].contains(&key.as_str()) {
-            return Err(err(format!("key 'gap.serving.{key}' is not allowed (command, protocol, env, requires_gpu, weights_uri)")));
+            return Err(err(format!(
+                "key 'gap.serving.{key}' is not allowed (command, protocol, env, requires_gpu, weights_uri)"
+            )));
         }
     }
     let command: Vec<String> = match serving.get("command") {
         Some(serde_json::Value::Array(a)) if !a.is_empty() && a.iter().all(|v| v.is_string()) => {
             a.iter().filter_map(|v| v.as_str().map(str::to_string)).collect()
         }
-        _ => return Err(err("key 'gap.serving.command' must be a non-empty list of strings (an argv, not a shell string)".into())),
+        _ => {
+            return Err(err(
+                "key 'gap.serving.command' must be a non-empty list of strings (an argv, not a shell string)".into(),
+            ));
+        }
     };
     let protocol = serving.get("protocol").and_then(|p| p.as_str()).unwrap_or("in-process").to_string();
     let env = match serving.get("env") {
         None => vec![],
-        Some(serde_json::Value::Object(m)) => m.iter().map(|(k, v)| (k.clone(), v.as_str().map(str::to_string).unwrap_or_else(|| v.to_string()))).collect(),
+        Some(serde_json::Value::Object(m)) => m
+            .iter()
+            .map(|(k, v)| (k.clone(), v.as_str().map(str::to_string).unwrap_or_else(|| v.to_string())))
+            .collect(),
         Some(_) => return Err(err("key 'gap.serving.env' must be a map of strings".into())),
     };
     Ok(BundleManifest { name, dir: dir.to_path_buf(), description, command, env, protocol })
@@ -144,7 +162,10 @@ impl StdioBundle {
         let bundle = manifest.name.clone();
         let protocol_err = |message: String| BundleError::Protocol { bundle: bundle.clone(), message };
         if manifest.protocol != "stdio-msgpack" {
-            return Err(protocol_err(format!("gap.serving.protocol is '{}'; only stdio-msgpack bundles can be loaded with --tools", manifest.protocol)));
+            return Err(protocol_err(format!(
+                "gap.serving.protocol is '{}'; only stdio-msgpack bundles can be loaded with --tools",
+                manifest.protocol
+            )));
         }
         let mut cmd = Command::new(&manifest.command[0]);
         cmd.args(&manifest.command[1..])
@@ -154,7 +175,11 @@ impl StdioBundle {
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .kill_on_drop(true);
-        let mut child = cmd.spawn().map_err(|source| BundleError::Spawn { bundle: bundle.clone(), command: manifest.command.clone(), source })?;
+        let mut child = cmd.spawn().map_err(|source| BundleError::Spawn {
+            bundle: bundle.clone(),
+            command: manifest.command.clone(),
+            source,
+        })?;
         let mut stdin = child.stdin.take().ok_or_else(|| protocol_err("no stdin".into()))?;
         let mut stdout = child.stdout.take().ok_or_else(|| protocol_err("no stdout".into()))?;
 
@@ -178,7 +203,15 @@ impl StdioBundle {
         let pending: Pending = Arc::new(Mutex::new(HashMap::new()));
         let dead = Arc::new(Mutex::new(None));
         tokio::spawn(read_replies(bundle.clone(), stdout, pending.clone(), dead.clone()));
-        Ok(Arc::new(StdioBundle { name: bundle, outgoing: tx, pending, next_id: Mutex::new(0), child: Mutex::new(Some(child)), dead, tools }))
+        Ok(Arc::new(StdioBundle {
+            name: bundle,
+            outgoing: tx,
+            pending,
+            next_id: Mutex::new(0),
+            child: Mutex::new(Some(child)),
+            dead,
+            tools,
+        }))
     }
 
     pub fn name(&self) -> &str {
@@ -193,7 +226,9 @@ impl StdioBundle {
     pub fn register(self: &Arc<Self>, registry: &mut ToolRegistry) -> Result<(), BundleError> {
         for d in &self.tools {
             let tool = Arc::new(BundleTool { bundle: self.clone(), descriptor: d.clone() });
-            registry.register(tool, Provider::Bundle(self.name.clone())).map_err(|source| BundleError::Registry { bundle: self.name.clone(), source })?;
+            registry
+                .register(tool, Provider::Bundle(self.name.clone()))
+                .map_err(|source| BundleError::Registry { bundle: self.name.clone(), source })?;
         }
         Ok(())
     }
@@ -233,11 +268,15 @@ impl StdioBundle {
     pub async fn shutdown(&self) {
         let _ = self.outgoing.send(msgpack::encode(&Value::map([("op", Value::from("shutdown"))]))).await;
         let child = self.child.lock().unwrap_or_else(|p| p.into_inner()).take();
-        if let Some(mut child) = child {
-            if tokio::time::timeout(SHUTDOWN_GRACE, child.wait()).await.is_err() {
-                tracing::warn!("bundle '{}' did not exit within {} s of shutdown; killing it", self.name, SHUTDOWN_GRACE.as_secs());
-                let _ = child.kill().await;
-            }
+        if let Some(mut child) = child
+            && tokio::time::timeout(SHUTDOWN_GRACE, child.wait()).await.is_err()
+        {
+            tracing::warn!(
+                "bundle '{}' did not exit within {} s of shutdown; killing it",
+                self.name,
+                SHUTDOWN_GRACE.as_secs()
+            );
+            let _ = child.kill().await;
         }
     }
 }
@@ -273,7 +312,10 @@ fn reply_result(bundle: &str, reply: Value) -> Result<Value, ToolError> {
     }
     let error = reply.get("error");
     let kind = error.and_then(|e| e.get("type")).and_then(Value::as_str).unwrap_or("ToolError");
-    let message = error.and_then(|e| e.get("message")).and_then(Value::as_str).unwrap_or("the bundle reported an error without a message");
+    let message = error
+        .and_then(|e| e.get("message"))
+        .and_then(Value::as_str)
+        .unwrap_or("the bundle reported an error without a message");
     Err(ToolError::of_kind(FailureKind::from_type_name(kind), tool, format!("{kind}: {message}")))
 }
 
@@ -285,8 +327,17 @@ fn parse_tool_list(bundle: &str, reply: &Value) -> Result<Vec<ToolDescriptor>, S
         .map(|(i, t)| {
             let name = t.get("name").and_then(Value::as_str).ok_or(format!("tools[{i}] has no 'name'"))?;
             let full = if name.contains('.') { name.to_string() } else { format!("{bundle}.{name}") };
-            let schema = t.get("input_schema").map(Value::to_json).unwrap_or_else(|| serde_json::json!({"type": "object", "additionalProperties": true}));
-            let tags: Vec<String> = t.get("tags").and_then(Value::as_list).unwrap_or_default().iter().filter_map(|v| v.as_str().map(str::to_string)).collect();
+            let schema = t
+                .get("input_schema")
+                .map(Value::to_json)
+                .unwrap_or_else(|| serde_json::json!({"type": "object", "additionalProperties": true}));
+            let tags: Vec<String> = t
+                .get("tags")
+                .and_then(Value::as_list)
+                .unwrap_or_default()
+                .iter()
+                .filter_map(|v| v.as_str().map(str::to_string))
+                .collect();
             let description = t.get("description").and_then(Value::as_str).unwrap_or_default();
             Ok(ToolDescriptor::new(full, description).with_schema(schema).with_tags(tags))
         })
@@ -333,7 +384,8 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let b = dir.path().join("echo-tools");
         std::fs::create_dir(&b).unwrap();
-        std::fs::write(b.join("SKILL.md"), "---\nname: echo-tools\ngap:\n  serving:\n    command: python3 x.py\n---\n").unwrap();
+        std::fs::write(b.join("SKILL.md"), "---\nname: echo-tools\ngap:\n  serving:\n    command: python3 x.py\n---\n")
+            .unwrap();
         let err = read_manifest(&b).unwrap_err().to_string();
         assert!(err.contains("SKILL.md") && err.contains("gap.serving.command"), "{err}");
         std::fs::write(b.join("SKILL.md"), "---\nname: other\n---\n").unwrap();

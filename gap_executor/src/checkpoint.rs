@@ -113,9 +113,10 @@ impl Checkpoints {
         };
         let subgraph_name = subgraph.to_string();
         let outputs = outputs.clone();
-        let results = tokio::task::spawn_blocking(move || evaluate_file(&file, &subgraph_name, Arc::new(world), outputs))
-            .await
-            .unwrap_or_else(|e| vec![load_failure(subgraph, format!("checkpoint evaluation panicked: {e}"))]);
+        let results =
+            tokio::task::spawn_blocking(move || evaluate_file(&file, &subgraph_name, Arc::new(world), outputs))
+                .await
+                .unwrap_or_else(|e| vec![load_failure(subgraph, format!("checkpoint evaluation panicked: {e}"))]);
         for r in &results {
             trace.run_event(
                 "checkpoint_evaluated",
@@ -143,7 +144,10 @@ fn load_failure(subgraph: &str, why: String) -> CheckpointResult {
 /// Evaluates a sidecar file against a snapshot (blocking).
 pub fn evaluate_file(file: &Path, subgraph: &str, world: Arc<World>, outputs: ValueMap) -> Vec<CheckpointResult> {
     let engine = checkpoint_engine();
-    let ast = match std::fs::read_to_string(file).map_err(|e| e.to_string()).and_then(|t| engine.compile(&t).map_err(|e| e.to_string())) {
+    let ast = match std::fs::read_to_string(file)
+        .map_err(|e| e.to_string())
+        .and_then(|t| engine.compile(&t).map_err(|e| e.to_string()))
+    {
         Ok(ast) => ast,
         Err(e) => return vec![load_failure(subgraph, format!("{}: {e}", file.display()))],
     };
@@ -183,7 +187,10 @@ pub fn evaluate_file(file: &Path, subgraph: &str, world: Arc<World>, outputs: Va
             },
             Err(e) => (false, Some(e)),
         };
-        let diagnostics = spec.get("diagnostics").and_then(|d| call(&d.to_string()).ok()).map(|d| crate::script::from_dynamic(d).to_json());
+        let diagnostics = spec
+            .get("diagnostics")
+            .and_then(|d| call(&d.to_string()).ok())
+            .map(|d| crate::script::from_dynamic(d).to_json());
         results.push(CheckpointResult {
             name: get_str("name"),
             subgraph: subgraph.to_string(),
@@ -239,14 +246,22 @@ fn checkpoint_engine() -> Engine {
         .register_type_with_name::<WorldRef>("World")
         .register_fn("body", |w: &mut WorldRef, name: &str| body_of(w, name))
         .register_fn("has_body", |w: &mut WorldRef, name: &str| w.get().has_body(name))
-        .register_fn("body_names", |w: &mut WorldRef| w.get().body_names().into_iter().map(Dynamic::from).collect::<rhai::Array>())
+        .register_fn("body_names", |w: &mut WorldRef| {
+            w.get().body_names().into_iter().map(Dynamic::from).collect::<rhai::Array>()
+        })
         .register_fn("held_body", |w: &mut WorldRef| match w.get().held_body() {
             Some(b) => Dynamic::from(BodyRef { world: w.clone(), body: b.clone() }),
             None => Dynamic::UNIT,
         })
-        .register_fn("bodies_displaced", |w: &mut WorldRef| w.get().bodies_displaced(0.05).into_iter().map(Dynamic::from).collect::<rhai::Array>())
-        .register_fn("bodies_displaced", |w: &mut WorldRef, min: f64| w.get().bodies_displaced(min).into_iter().map(Dynamic::from).collect::<rhai::Array>())
-        .register_fn("region_names", |w: &mut WorldRef| w.get().regions.iter().map(|(n, _)| Dynamic::from(n.clone())).collect::<rhai::Array>())
+        .register_fn("bodies_displaced", |w: &mut WorldRef| {
+            w.get().bodies_displaced(0.05).into_iter().map(Dynamic::from).collect::<rhai::Array>()
+        })
+        .register_fn("bodies_displaced", |w: &mut WorldRef, min: f64| {
+            w.get().bodies_displaced(min).into_iter().map(Dynamic::from).collect::<rhai::Array>()
+        })
+        .register_fn("region_names", |w: &mut WorldRef| {
+            w.get().regions.iter().map(|(n, _)| Dynamic::from(n.clone())).collect::<rhai::Array>()
+        })
         .register_fn("body_over", |w: &mut WorldRef, b: BodyRef, region: &str| -> RhaiResult<bool> {
             let r = w.get().region(region).ok_or_else(|| format!("unknown region '{region}'"))?;
             Ok(w.get().body_over(&b.body, r))
@@ -292,7 +307,9 @@ fn checkpoint_engine() -> Engine {
         .register_fn("is_grasped", |b: &mut BodyRef| b.world.get().is_grasped(&b.body))
         .register_fn("is_grasped_by", |b: &mut BodyRef, prefix: &str| b.world.get().is_grasped_by(&b.body, prefix))
         .register_fn("is_in", |b: &mut BodyRef, c: BodyRef| b.world.get().is_in(&b.body, &c.body, true, 0.02, 0.02))
-        .register_fn("is_in", |b: &mut BodyRef, c: BodyRef, require_contact: bool| b.world.get().is_in(&b.body, &c.body, require_contact, 0.02, 0.02))
+        .register_fn("is_in", |b: &mut BodyRef, c: BodyRef, require_contact: bool| {
+            b.world.get().is_in(&b.body, &c.body, require_contact, 0.02, 0.02)
+        })
         .register_fn("contains", |b: &mut BodyRef, o: BodyRef| b.world.get().is_in(&o.body, &b.body, false, 0.02, 0.02))
         .register_fn("is_on", |b: &mut BodyRef, o: BodyRef| b.world.get().is_on(&b.body, &o.body, 0.05))
         .register_fn("is_on", |b: &mut BodyRef, o: BodyRef, tol: f64| b.world.get().is_on(&b.body, &o.body, tol))
@@ -304,8 +321,12 @@ fn checkpoint_engine() -> Engine {
         .register_fn("xy_distance_to", |b: &mut BodyRef, o: BodyRef| b.body.xy_distance_to(&o.body));
     engine
         .register_type_with_name::<Robot>("Robot")
-        .register_get("joint_pos", |r: &mut Robot| r.joint_pos.iter().map(|x| Dynamic::from(*x)).collect::<rhai::Array>())
-        .register_get("ee_position", |r: &mut Robot| r.ee_position.iter().map(|x| Dynamic::from(*x)).collect::<rhai::Array>())
+        .register_get("joint_pos", |r: &mut Robot| {
+            r.joint_pos.iter().map(|x| Dynamic::from(*x)).collect::<rhai::Array>()
+        })
+        .register_get("ee_position", |r: &mut Robot| {
+            r.ee_position.iter().map(|x| Dynamic::from(*x)).collect::<rhai::Array>()
+        })
         .register_get("gripper_open_fraction", |r: &mut Robot| r.gripper_open_fraction)
         .register_fn("gripper_is_closed", |r: &mut Robot| r.gripper_is_closed(0.1))
         .register_fn("gripper_is_open", |r: &mut Robot| r.gripper_is_open(0.9));

@@ -114,10 +114,16 @@ impl RunObserver for ConsoleObserver {
                 format!("  [{mark}] {name} ({ms:.0} ms)")
             }
             "error_recorded" => format!("        {}", e.detail.get("error").and_then(|v| v.as_str()).unwrap_or("")),
-            "subgraph_exited" => format!("  -> {name} exit '{}'", e.detail.get("exit_value").and_then(|v| v.as_str()).unwrap_or("")),
+            "subgraph_exited" => {
+                format!("  -> {name} exit '{}'", e.detail.get("exit_value").and_then(|v| v.as_str()).unwrap_or(""))
+            }
             "checkpoint_evaluated" => {
                 let passed = e.detail.get("passed").and_then(|v| v.as_bool()).unwrap_or(false);
-                format!("  checkpoint {} {}", e.detail.get("name").and_then(|v| v.as_str()).unwrap_or(""), if passed { "passed" } else { "FAILED" })
+                format!(
+                    "  checkpoint {} {}",
+                    e.detail.get("name").and_then(|v| v.as_str()).unwrap_or(""),
+                    if passed { "passed" } else { "FAILED" }
+                )
             }
             _ => return,
         };
@@ -128,7 +134,8 @@ impl RunObserver for ConsoleObserver {
 /// Loads the workflow with its placeholders.
 pub fn load(args: &RunArgs) -> Result<Workflow, CliError> {
     let placeholders = parse_pairs(&args.set, "--set")?;
-    workflow::load_path(&args.workflow, &placeholders).map_err(|issues| CliError::Failed(format!("{} is invalid:\n{issues}", args.workflow.display())))
+    workflow::load_path(&args.workflow, &placeholders)
+        .map_err(|issues| CliError::Failed(format!("{} is invalid:\n{issues}", args.workflow.display())))
 }
 
 /// Everything a run needs besides the workflow: tools, bundles, a world source.
@@ -139,10 +146,18 @@ pub struct Setup {
 }
 
 /// Builds the registry: the simulator (if `--sim`), then every `--tools` bundle.
-pub async fn setup(args: &RunArgs, attach_sim: Option<AttachSim>, mut registry: ToolRegistry) -> Result<Setup, CliError> {
+pub async fn setup(
+    args: &RunArgs,
+    attach_sim: Option<AttachSim>,
+    mut registry: ToolRegistry,
+) -> Result<Setup, CliError> {
     let world = match &args.sim {
         Some(spec) => {
-            let attach = attach_sim.ok_or_else(|| CliError::Usage("--sim needs the embedded simulator; this build has none (enable the 'sim' feature)".into()))?;
+            let attach = attach_sim.ok_or_else(|| {
+                CliError::Usage(
+                    "--sim needs the embedded simulator; this build has none (enable the 'sim' feature)".into(),
+                )
+            })?;
             Some(attach(spec, &mut registry).map_err(|e| CliError::Failed(format!("--sim {spec}: {e}")))?)
         }
         None => None,
@@ -195,25 +210,47 @@ async fn run_inner(args: &RunArgs, attach_sim: Option<AttachSim>, registry: Tool
 
 fn validate_only(args: &RunArgs, wf: &Workflow, setup: &Setup, inputs: &ValueMap) -> Result<u8, CliError> {
     let names: Vec<String> = inputs.keys().cloned().collect();
-    let issues = validate(wf, ValidationContext { registry: Some(&setup.registry), initial_inputs: &names, check_scripts: true });
+    let issues = validate(
+        wf,
+        ValidationContext { registry: Some(&setup.registry), initial_inputs: &names, check_scripts: true },
+    );
     if !issues.0.is_empty() {
         eprintln!("{issues}");
     }
     let valid = !issues.has_errors();
     if args.json {
-        let list: Vec<_> = issues.0.iter().map(|i| serde_json::json!({"code": i.code, "severity": i.severity, "path": i.path, "message": i.message})).collect();
-        println!("{}", serde_json::json!({"status": if valid { "valid" } else { "invalid" }, "success": valid, "issues": list}));
+        let list: Vec<_> = issues
+            .0
+            .iter()
+            .map(|i| serde_json::json!({"code": i.code, "severity": i.severity, "path": i.path, "message": i.message}))
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({"status": if valid { "valid" } else { "invalid" }, "success": valid, "issues": list})
+        );
     } else {
-        println!("status: {} ({} errors, {} warnings)", if valid { "valid" } else { "invalid" }, issues.errors().count(), issues.warnings().count());
+        println!(
+            "status: {} ({} errors, {} warnings)",
+            if valid { "valid" } else { "invalid" },
+            issues.errors().count(),
+            issues.warnings().count()
+        );
     }
     Ok(if valid { 0 } else { 1 })
 }
 
-async fn execute(args: &RunArgs, wf: Workflow, setup: &Setup, inputs: ValueMap, mode: CheckpointMode) -> Result<u8, CliError> {
+async fn execute(
+    args: &RunArgs,
+    wf: Workflow,
+    setup: &Setup,
+    inputs: ValueMap,
+    mode: CheckpointMode,
+) -> Result<u8, CliError> {
     let observers: Vec<Arc<dyn RunObserver>> = if args.quiet { vec![] } else { vec![Arc::new(ConsoleObserver)] };
     let trace_dir = (!args.no_trace).then(|| args.trace_dir.clone().unwrap_or_else(default_trace_dir));
     let trace = match &trace_dir {
-        Some(dir) => Trace::create(dir, &wf, observers).map_err(|e| CliError::Failed(format!("cannot write the trace to {}: {e}", dir.display())))?,
+        Some(dir) => Trace::create(dir, &wf, observers)
+            .map_err(|e| CliError::Failed(format!("cannot write the trace to {}: {e}", dir.display())))?,
         None => Trace::in_memory(observers),
     };
     let trace = Arc::new(trace);
@@ -233,7 +270,10 @@ async fn watch_ctrl_c(cancel: CancellationToken, trace: Arc<Trace>) {
         cancel.cancel();
         if tokio::signal::ctrl_c().await.is_ok() {
             trace.finish("cancelled", Some("interrupted twice"));
-            #[allow(clippy::exit, reason = "a second Ctrl-C must stop the process even if a tool ignores cancellation")]
+            #[allow(
+                clippy::disallowed_methods,
+                reason = "a second Ctrl-C must stop the process even if a tool ignores cancellation"
+            )]
             std::process::exit(130);
         }
     }
@@ -255,11 +295,8 @@ fn report(args: &RunArgs, outcome: &RunOutcome, trace_dir: Option<&Path>) {
     }
     let trace = trace_dir.map(|d| d.display().to_string());
     if args.json {
-        let outputs: serde_json::Map<String, serde_json::Value> = outcome
-            .outputs
-            .iter()
-            .map(|(k, v)| (k.clone(), crate::trace::summarize(&Value::Map(v.clone()))))
-            .collect();
+        let outputs: serde_json::Map<String, serde_json::Value> =
+            outcome.outputs.iter().map(|(k, v)| (k.clone(), crate::trace::summarize(&Value::Map(v.clone())))).collect();
         println!(
             "{}",
             serde_json::json!({
@@ -285,7 +322,10 @@ fn report(args: &RunArgs, outcome: &RunOutcome, trace_dir: Option<&Path>) {
 pub fn init_logging() {
     let filter = std::env::var("GAP_LOG").or_else(|_| std::env::var("RUST_LOG")).unwrap_or_else(|_| "warn".into());
     let _ = tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_new(filter).unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_new(filter)
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
         .with_writer(std::io::stderr)
         .try_init();
 }

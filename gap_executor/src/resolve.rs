@@ -13,7 +13,11 @@ use crate::workflow::{Input, RefPath, Segment};
 pub const STREAM_FIRST_VALUE_TIMEOUT: Duration = Duration::from_secs(60);
 
 /// Resolves every input of a node against the scope's outputs.
-pub async fn resolve_inputs(inputs: &IndexMap<String, Input>, outputs: &ValueMap, reader: (&Trace, &str)) -> Result<ValueMap, ExecError> {
+pub async fn resolve_inputs(
+    inputs: &IndexMap<String, Input>,
+    outputs: &ValueMap,
+    reader: (&Trace, &str),
+) -> Result<ValueMap, ExecError> {
     let mut resolved = ValueMap::with_capacity(inputs.len());
     for (k, input) in inputs {
         resolved.insert(k.clone(), resolve_input(input, outputs, reader).await?);
@@ -38,7 +42,10 @@ async fn resolve_input(input: &Input, outputs: &ValueMap, reader: (&Trace, &str)
 /// Resolves one ref. A stream at the head is read with `latest()` first (the read is traced).
 pub async fn resolve_ref(r: &RefPath, outputs: &ValueMap, (trace, node): (&Trace, &str)) -> Result<Value, ExecError> {
     let head = outputs.get(&r.head).ok_or_else(|| {
-        ExecError::pipeline(format!("$ref '{}': unknown node '{}' in current scope (it has not run yet)", r.raw, r.head))
+        ExecError::pipeline(format!(
+            "$ref '{}': unknown node '{}' in current scope (it has not run yet)",
+            r.raw, r.head
+        ))
     })?;
     let mut current = match head {
         Value::Stream(s) => {
@@ -49,7 +56,9 @@ pub async fn resolve_ref(r: &RefPath, outputs: &ValueMap, (trace, node): (&Trace
         other => other.clone(),
     };
     for (i, seg) in r.segments.iter().enumerate() {
-        current = step(current, seg).map_err(|why| ExecError::pipeline(format!("$ref '{}': at segment {} ({}): {why}", r.raw, i + 1, seg_text(seg))))?;
+        current = step(current, seg).map_err(|why| {
+            ExecError::pipeline(format!("$ref '{}': at segment {} ({}): {why}", r.raw, i + 1, seg_text(seg)))
+        })?;
     }
     Ok(current)
 }

@@ -125,7 +125,11 @@ impl Executor {
     }
 
     /// An executor whose checkpoints read world snapshots from `world` (a simulator).
-    pub fn with_world(registry: Arc<ToolRegistry>, options: ExecutorOptions, world: Option<Arc<dyn WorldSource>>) -> Self {
+    pub fn with_world(
+        registry: Arc<ToolRegistry>,
+        options: ExecutorOptions,
+        world: Option<Arc<dyn WorldSource>>,
+    ) -> Self {
         let scripts = ScriptRuntime::new(options.script_limits);
         Executor { inner: Arc::new(Inner { registry, options, scripts, world }) }
     }
@@ -140,13 +144,20 @@ impl Executor {
 
     /// Validates, then runs `wf` to an end node. Never panics on user input; the trace is
     /// finished (status, error) whatever happens.
-    pub async fn execute(&self, wf: Arc<Workflow>, inputs: ValueMap, trace: Arc<Trace>, cancel: CancellationToken) -> RunOutcome {
+    pub async fn execute(
+        &self,
+        wf: Arc<Workflow>,
+        inputs: ValueMap,
+        trace: Arc<Trace>,
+        cancel: CancellationToken,
+    ) -> RunOutcome {
         let started = Instant::now();
         let registry = &self.inner.registry;
         registry.reset_guard_counters();
         registry.set_limits(safety_limits(&wf.meta).or(self.inner.options.guard_limits));
         let names: Vec<String> = inputs.keys().cloned().collect();
-        let issues = validate(&wf, ValidationContext { registry: Some(registry), initial_inputs: &names, check_scripts: true });
+        let issues =
+            validate(&wf, ValidationContext { registry: Some(registry), initial_inputs: &names, check_scripts: true });
         for w in issues.warnings() {
             tracing::warn!("{w}");
         }
@@ -159,13 +170,18 @@ impl Executor {
 
         let stream_cancel = cancel.child_token();
         let (observation, poller) = if wants_observation_stream(&wf) && registry.contains("robot.get_observation") {
-            let period = observation_period(wf.meta.get("observation_stream_hz"), std::env::var("GAP_OBSERVATION_STREAM_HZ").ok(), self.inner.options.observation_hz);
+            let period = observation_period(
+                wf.meta.get("observation_stream_hz"),
+                std::env::var("GAP_OBSERVATION_STREAM_HZ").ok(),
+                self.inner.options.observation_hz,
+            );
             let (h, t) = spawn_observation_poller(registry.clone(), period, stream_cancel.clone());
             (Some(h), Some(t))
         } else {
             (None, None)
         };
-        let checkpoints = Checkpoints::new(self.inner.options.checkpoints, wf.dir.join("checkpoints"), self.inner.world.clone());
+        let checkpoints =
+            Checkpoints::new(self.inner.options.checkpoints, wf.dir.join("checkpoints"), self.inner.world.clone());
         let run = Arc::new(Run {
             inner: self.inner.clone(),
             wf: wf.clone(),
@@ -192,8 +208,12 @@ impl Executor {
                 };
                 run_recovery(&run, &end, &recovery).await;
                 let error = match (&status, run.first_node_error()) {
-                    (EndStatus::Failure, Some(first)) => Some(ExecError::pipeline(format!("workflow ended at failure node '{end}' (first node error: {first})"))),
-                    (EndStatus::Failure, None) => Some(ExecError::pipeline(format!("workflow ended at failure node '{end}'"))),
+                    (EndStatus::Failure, Some(first)) => Some(ExecError::pipeline(format!(
+                        "workflow ended at failure node '{end}' (first node error: {first})"
+                    ))),
+                    (EndStatus::Failure, None) => {
+                        Some(ExecError::pipeline(format!("workflow ended at failure node '{end}'")))
+                    }
                     _ => None,
                 };
                 RunOutcome {
@@ -265,19 +285,29 @@ impl RunOutcome {
 fn safety_limits(meta: &serde_json::Map<String, serde_json::Value>) -> GuardLimits {
     let limits = meta.get("safety_limits");
     let read = |k: &str| limits.and_then(|l| l.get(k)).and_then(serde_json::Value::as_u64);
-    GuardLimits { perception: read("max_perception_calls"), planning: read("max_planning_calls"), sim_step: read("max_sim_steps") }
+    GuardLimits {
+        perception: read("max_perception_calls"),
+        planning: read("max_planning_calls"),
+        sim_step: read("max_sim_steps"),
+    }
 }
 
 /// The observation stream is polled only when some scope reads it.
 fn wants_observation_stream(wf: &Workflow) -> bool {
     let reads = |scope: &Scope| {
-        scope.nodes.values().flat_map(|n| n.inputs.values()).flat_map(|i| i.refs()).any(|r| r.head == "in" && r.first_key() == Some("observation_stream"))
+        scope
+            .nodes
+            .values()
+            .flat_map(|n| n.inputs.values())
+            .flat_map(|i| i.refs())
+            .any(|r| r.head == "in" && r.first_key() == Some("observation_stream"))
     };
     reads(&wf.top) || wf.subgraphs.values().any(|sg| sg.inputs.contains_key("observation_stream") || reads(&sg.scope))
 }
 
 fn register_topology(wf: &Workflow, trace: &Trace) {
-    let scopes = std::iter::once((String::new(), &wf.top)).chain(wf.subgraphs.iter().map(|(n, sg)| (format!("{n}."), &sg.scope)));
+    let scopes = std::iter::once((String::new(), &wf.top))
+        .chain(wf.subgraphs.iter().map(|(n, sg)| (format!("{n}."), &sg.scope)));
     let scopes: Vec<(String, &Scope)> = scopes.collect();
     for (prefix, scope) in &scopes {
         for (name, node) in &scope.nodes {
@@ -369,7 +399,12 @@ struct StreamingTask {
     task: tokio::task::JoinHandle<()>,
 }
 
-fn run_scope(run: Arc<Run>, id: ScopeId, in_values: ValueMap, cancel: CancellationToken) -> BoxFuture<'static, (Result<ScopeEnd, ExecError>, ValueMap)> {
+fn run_scope(
+    run: Arc<Run>,
+    id: ScopeId,
+    in_values: ValueMap,
+    cancel: CancellationToken,
+) -> BoxFuture<'static, (Result<ScopeEnd, ExecError>, ValueMap)> {
     Box::pin(async move {
         let mut streaming = Vec::new();
         let mut outputs = ValueMap::new();
@@ -380,7 +415,13 @@ fn run_scope(run: Arc<Run>, id: ScopeId, in_values: ValueMap, cancel: Cancellati
     })
 }
 
-async fn scope_loop(run: &Arc<Run>, id: &ScopeId, outputs: &mut ValueMap, cancel: &CancellationToken, streaming: &mut Vec<StreamingTask>) -> Result<ScopeEnd, ExecError> {
+async fn scope_loop(
+    run: &Arc<Run>,
+    id: &ScopeId,
+    outputs: &mut ValueMap,
+    cancel: &CancellationToken,
+    streaming: &mut Vec<StreamingTask>,
+) -> Result<ScopeEnd, ExecError> {
     let scope = run.scope(id);
     let mut completed: HashSet<String> = HashSet::new();
     let mut spawned: HashSet<String> = HashSet::new();
@@ -479,7 +520,12 @@ fn route(scope: &Scope, name: &str, node: &NodeDef, value: &Value) -> Result<Str
                     "router '{name}' returned a Send list but has a conditional_edges entry; Send routers use static edges only"
                 )));
             }
-            other => return Err(ExecError::pipeline(format!("router '{name}' output is a {}, not a route string", other.kind()))),
+            other => {
+                return Err(ExecError::pipeline(format!(
+                    "router '{name}' output is a {}, not a route string",
+                    other.kind()
+                )));
+            }
         },
         (NodeKind::Subgraph { .. }, Some("exit")) => value.get("_exit").cloned().unwrap_or_default(),
         (_, Some(field)) => match value.get(field) {
@@ -499,12 +545,21 @@ fn route(scope: &Scope, name: &str, node: &NodeDef, value: &Value) -> Result<Str
     let key = routed.route_key();
     ce.mapping.get(&key).cloned().ok_or_else(|| {
         let keys: Vec<&str> = ce.mapping.keys().map(String::as_str).collect();
-        ExecError::pipeline(format!("node '{name}' routed on '{key}', which is not in its mapping ({})", keys.join(", ")))
+        ExecError::pipeline(format!(
+            "node '{name}' routed on '{key}', which is not in its mapping ({})",
+            keys.join(", ")
+        ))
     })
 }
 
 /// Runs one super-step; results come back in submission order. The first error cancels the rest.
-async fn run_step(run: &Arc<Run>, id: &ScopeId, ready: Vec<String>, outputs: &ValueMap, cancel: &CancellationToken) -> Result<Vec<(String, Value)>, ExecError> {
+async fn run_step(
+    run: &Arc<Run>,
+    id: &ScopeId,
+    ready: Vec<String>,
+    outputs: &ValueMap,
+    cancel: &CancellationToken,
+) -> Result<Vec<(String, Value)>, ExecError> {
     let step_cancel = cancel.child_token();
     let scope = run.scope(id);
     if ready.len() == 1 {
@@ -537,7 +592,8 @@ async fn run_step(run: &Arc<Run>, id: &ScopeId, ready: Vec<String>, outputs: &Va
         match result {
             Ok(v) => results[index] = Some(v),
             Err(e) => {
-                if first_error.is_none() || first_error.as_ref().is_some_and(|f| f.is_cancelled() && !e.is_cancelled()) {
+                if first_error.is_none() || first_error.as_ref().is_some_and(|f| f.is_cancelled() && !e.is_cancelled())
+                {
                     first_error = Some(e);
                 }
                 step_cancel.cancel();
@@ -557,7 +613,14 @@ async fn run_step(run: &Arc<Run>, id: &ScopeId, ready: Vec<String>, outputs: &Va
 }
 
 /// Turns a router's Send request into the list of its copies' results.
-async fn finish_send(run: &Arc<Run>, id: &ScopeId, router: &str, output: NodeOutput, outputs: &ValueMap, cancel: &CancellationToken) -> Result<Value, ExecError> {
+async fn finish_send(
+    run: &Arc<Run>,
+    id: &ScopeId,
+    router: &str,
+    output: NodeOutput,
+    outputs: &ValueMap,
+    cancel: &CancellationToken,
+) -> Result<Value, ExecError> {
     let entries = match output {
         NodeOutput::Value(v) => return Ok(v),
         NodeOutput::Send(entries) => entries,
@@ -568,7 +631,10 @@ async fn finish_send(run: &Arc<Run>, id: &ScopeId, router: &str, output: NodeOut
     let mut pending = FuturesUnordered::new();
     for (i, (target, extra)) in entries.iter().enumerate() {
         let Some(node) = scope.nodes.get(target) else {
-            return Err(ExecError::pipeline(format!("router '{router}' sent to '{target}', which is not a node of this scope")).at_node(&id.trace_id(router)));
+            return Err(ExecError::pipeline(format!(
+                "router '{router}' sent to '{target}', which is not a node of this scope"
+            ))
+            .at_node(&id.trace_id(router)));
         };
         let mut node = node.clone();
         for (k, v) in extra {
@@ -610,7 +676,14 @@ async fn finish_send(run: &Arc<Run>, id: &ScopeId, router: &str, output: NodeOut
 }
 
 /// One visit of one node: resolve inputs, run the body (with timeout), trace everything.
-fn visit_node(run: Arc<Run>, id: ScopeId, name: String, node: NodeDef, outputs: &ValueMap, cancel: CancellationToken) -> BoxFuture<'static, Result<NodeOutput, ExecError>> {
+fn visit_node(
+    run: Arc<Run>,
+    id: ScopeId,
+    name: String,
+    node: NodeDef,
+    outputs: &ValueMap,
+    cancel: CancellationToken,
+) -> BoxFuture<'static, Result<NodeOutput, ExecError>> {
     let trace_id = id.trace_id(&name);
     let trace = run.trace.clone();
     let visit = trace.node_started(&trace_id);
@@ -633,7 +706,15 @@ fn visit_node(run: Arc<Run>, id: ScopeId, name: String, node: NodeDef, outputs: 
                 trace.request_recorded(&trace_id, tool);
             }
             let timeout = node.timeout_s.map(Duration::from_secs_f64).or(run.inner.options.default_node_timeout);
-            let mut body = Box::pin(node_body(run.clone(), id.clone(), name.clone(), trace_id.clone(), node.clone(), inputs, cancel.clone()));
+            let mut body = Box::pin(node_body(
+                run.clone(),
+                id.clone(),
+                name.clone(),
+                trace_id.clone(),
+                node.clone(),
+                inputs,
+                cancel.clone(),
+            ));
             match timeout {
                 Some(limit) => match tokio::time::timeout(limit, &mut body).await {
                     Ok(r) => r,
@@ -652,7 +733,9 @@ fn visit_node(run: Arc<Run>, id: ScopeId, name: String, node: NodeDef, outputs: 
             Ok(out) => {
                 let recorded = match &out {
                     NodeOutput::Value(v) => v.clone(),
-                    NodeOutput::Send(entries) => Value::List(entries.iter().map(|(to, _)| Value::map([("to", Value::from(to.as_str()))])).collect()),
+                    NodeOutput::Send(entries) => Value::List(
+                        entries.iter().map(|(to, _)| Value::map([("to", Value::from(to.as_str()))])).collect(),
+                    ),
                 };
                 trace.output_recorded(&trace_id, visit, &recorded);
                 trace.node_finished(&trace_id, None);
@@ -678,7 +761,15 @@ fn node_context(run: &Run, trace_id: &str, cancel: CancellationToken) -> ToolCon
     ToolContext::new(trace_id, run.inner.registry.clone(), cancel).with_recorder(run.trace.clone())
 }
 
-async fn node_body(run: Arc<Run>, id: ScopeId, name: String, trace_id: String, node: NodeDef, inputs: ValueMap, cancel: CancellationToken) -> Result<NodeOutput, ExecError> {
+async fn node_body(
+    run: Arc<Run>,
+    id: ScopeId,
+    name: String,
+    trace_id: String,
+    node: NodeDef,
+    inputs: ValueMap,
+    cancel: CancellationToken,
+) -> Result<NodeOutput, ExecError> {
     match &node.kind {
         NodeKind::Tool { tool } => {
             let ctx = node_context(&run, &trace_id, cancel);
@@ -694,7 +785,10 @@ async fn node_body(run: Arc<Run>, id: ScopeId, name: String, trace_id: String, n
             match out.swap_remove("route") {
                 Some(Value::Str(s)) => Ok(NodeOutput::Value(Value::Str(s))),
                 Some(Value::List(entries)) => Ok(NodeOutput::Send(send_entries(&name, entries)?)),
-                Some(other) => Err(ExecError::pipeline(format!("router '{name}' returned route of type {}; expected a string or a list of {{to, inputs}}", other.kind()))),
+                Some(other) => Err(ExecError::pipeline(format!(
+                    "router '{name}' returned route of type {}; expected a string or a list of {{to, inputs}}",
+                    other.kind()
+                ))),
                 None => Err(ExecError::pipeline(format!("router '{name}' returned no 'route'"))),
             }
         }
@@ -726,9 +820,10 @@ async fn run_script(run: &Arc<Run>, script: &str, ctx: ToolContext, inputs: Valu
     let run2 = run.clone();
     let script_name = script.to_string();
     let handle = tokio::runtime::Handle::current();
-    let out = tokio::task::spawn_blocking(move || run2.inner.scripts.run_blocking(&file, &script_name, ctx, inputs, handle))
-        .await
-        .map_err(|e| ExecError::pipeline(format!("script task panicked: {e}")))??;
+    let out =
+        tokio::task::spawn_blocking(move || run2.inner.scripts.run_blocking(&file, &script_name, ctx, inputs, handle))
+            .await
+            .map_err(|e| ExecError::pipeline(format!("script task panicked: {e}")))??;
     if !out.dropped_inputs.is_empty() {
         tracing::warn!("{script}: inputs not declared by signature() dropped: {}", out.dropped_inputs.join(", "));
     }
@@ -747,7 +842,8 @@ async fn run_subgraph(run: &Arc<Run>, name: &str, cancel: CancellationToken) -> 
         *e += 1;
         *e - 1
     };
-    let (scope_result, inner_outputs) = run_scope(run.clone(), ScopeId::Sub(name.to_string()), in_values, cancel.clone()).await;
+    let (scope_result, inner_outputs) =
+        run_scope(run.clone(), ScopeId::Sub(name.to_string()), in_values, cancel.clone()).await;
     let scope_result = scope_result.and_then(|end| match end {
         ScopeEnd::Terminal(t) => Ok(t),
         ScopeEnd::End(e) => Err(ExecError::pipeline(format!("end node '{e}' inside subgraph '{name}'"))),
@@ -758,10 +854,16 @@ async fn run_subgraph(run: &Arc<Run>, name: &str, cancel: CancellationToken) -> 
                 None => terminal.clone().unwrap_or_default(),
                 Some(field) => {
                     let t = terminal.as_deref().unwrap_or_default();
-                    let out = inner_outputs.get(t).ok_or_else(|| ExecError::pipeline(format!("subgraph '{name}' ended without a terminal output to read exit field '{field}' from")))?;
-                    out.get(field)
-                        .map(Value::route_key)
-                        .ok_or_else(|| ExecError::pipeline(format!("subgraph '{name}': terminal '{t}' output has no exit field '{field}'")))?
+                    let out = inner_outputs.get(t).ok_or_else(|| {
+                        ExecError::pipeline(format!(
+                            "subgraph '{name}' ended without a terminal output to read exit field '{field}' from"
+                        ))
+                    })?;
+                    out.get(field).map(Value::route_key).ok_or_else(|| {
+                        ExecError::pipeline(format!(
+                            "subgraph '{name}': terminal '{t}' output has no exit field '{field}'"
+                        ))
+                    })?
                 }
             };
             (exit, false)
@@ -799,7 +901,9 @@ async fn run_subgraph(run: &Arc<Run>, name: &str, cancel: CancellationToken) -> 
         run.checkpoint_results.lock().unwrap_or_else(|p| p.into_inner()).extend(results);
         if !failed.is_empty() {
             match run.checkpoints.mode() {
-                CheckpointMode::Raise => return Err(ExecError::Verification(format!("subgraph '{name}': {}", failed.join("; ")))),
+                CheckpointMode::Raise => {
+                    return Err(ExecError::Verification(format!("subgraph '{name}': {}", failed.join("; "))));
+                }
                 _ => tracing::warn!("checkpoints failed after subgraph '{name}': {}", failed.join("; ")),
             }
         }
@@ -820,7 +924,11 @@ fn bind_subgraph_inputs(run: &Run, name: &str, sg: &SubgraphDef) -> Result<Value
         let value = if input == "observation_stream" {
             run.observation.clone().map(Value::Stream)
         } else {
-            cross.values().rev().find_map(|outs| outs.get(input).cloned()).or_else(|| run.initial_inputs.get(input).cloned())
+            cross
+                .values()
+                .rev()
+                .find_map(|outs| outs.get(input).cloned())
+                .or_else(|| run.initial_inputs.get(input).cloned())
         };
         match value {
             Some(v) if !v.is_null() => {
@@ -831,16 +939,26 @@ fn bind_subgraph_inputs(run: &Run, name: &str, sg: &SubgraphDef) -> Result<Value
                     "subgraph '{name}' needs the observation stream, but the connector offers no robot.get_observation"
                 )));
             }
-            _ => return Err(ExecError::pipeline(format!("subgraph '{name}' input '{input}' has no upstream producer"))),
+            _ => {
+                return Err(ExecError::pipeline(format!("subgraph '{name}' input '{input}' has no upstream producer")));
+            }
         }
     }
     Ok(bound)
 }
 
-async fn spawn_streaming(run: &Arc<Run>, id: &ScopeId, name: &str, node: &NodeDef, outputs: &mut ValueMap, cancel: &CancellationToken) -> Result<StreamingTask, ExecError> {
+async fn spawn_streaming(
+    run: &Arc<Run>,
+    id: &ScopeId,
+    name: &str,
+    node: &NodeDef,
+    outputs: &mut ValueMap,
+    cancel: &CancellationToken,
+) -> Result<StreamingTask, ExecError> {
     let trace_id = name.to_string();
     let slot = StreamSlot::new(name);
-    let inputs = resolve_inputs(&node.inputs, outputs, (&run.trace, &trace_id)).await.map_err(|e| e.at_node(&trace_id))?;
+    let inputs =
+        resolve_inputs(&node.inputs, outputs, (&run.trace, &trace_id)).await.map_err(|e| e.at_node(&trace_id))?;
     outputs.insert(name.to_string(), Value::Stream(slot.handle()));
     let token = cancel.child_token();
     let run2 = run.clone();
@@ -853,7 +971,9 @@ async fn spawn_streaming(run: &Arc<Run>, id: &ScopeId, name: &str, node: &NodeDe
         trace.register_node(&trace_id, node.kind.type_name(), None, None);
         let visit = trace.node_started(&trace_id);
         trace.inputs_recorded(&trace_id, visit, &inputs);
-        let ctx = ToolContext::new(trace_id.as_str(), run2.inner.registry.clone(), task_token).with_recorder(trace.clone()).with_publisher(slot.clone());
+        let ctx = ToolContext::new(trace_id.as_str(), run2.inner.registry.clone(), task_token)
+            .with_recorder(trace.clone())
+            .with_publisher(slot.clone());
         let result = match &node.kind {
             NodeKind::Tool { tool } => run2.inner.registry.call(ctx, tool, inputs).await.map_err(ExecError::from),
             NodeKind::Script { script } => run_script(&run2, script, ctx, inputs).await.map(Value::Map),
@@ -883,7 +1003,11 @@ async fn stop_streaming(tasks: Vec<StreamingTask>, grace: Duration) {
     for t in tasks {
         let abort = t.task.abort_handle();
         if tokio::time::timeout(grace, t.task).await.is_err() {
-            tracing::warn!("streaming node '{}' did not stop within {:.1} s; cancelling it", t.name, grace.as_secs_f64());
+            tracing::warn!(
+                "streaming node '{}' did not stop within {:.1} s; cancelling it",
+                t.name,
+                grace.as_secs_f64()
+            );
             abort.abort();
         }
     }
@@ -899,7 +1023,8 @@ async fn run_recovery(run: &Arc<Run>, end: &str, calls: &[ToolCall]) {
     let visit = run.trace.node_started(&node_id);
     let _ = visit;
     // A fresh token: recovery runs even after Ctrl-C cancelled the run.
-    let ctx = ToolContext::new(node_id.as_str(), run.inner.registry.clone(), CancellationToken::new()).with_recorder(run.trace.clone());
+    let ctx = ToolContext::new(node_id.as_str(), run.inner.registry.clone(), CancellationToken::new())
+        .with_recorder(run.trace.clone());
     let mut failures = Vec::new();
     for call in calls {
         if let Err(e) = ctx.tool(&call.tool, call.inputs.clone()).await {
@@ -914,7 +1039,9 @@ async fn run_recovery(run: &Arc<Run>, end: &str, calls: &[ToolCall]) {
 /// calls provides them.
 async fn abort_recovery(run: &Arc<Run>) {
     let handler = run.wf.top.nodes.iter().find_map(|(name, n)| match &n.kind {
-        NodeKind::End { status: EndStatus::Failure, recovery } if !recovery.is_empty() => Some((name.clone(), recovery.clone())),
+        NodeKind::End { status: EndStatus::Failure, recovery } if !recovery.is_empty() => {
+            Some((name.clone(), recovery.clone()))
+        }
         _ => None,
     });
     if let Some((end, calls)) = handler {

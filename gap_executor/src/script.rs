@@ -17,7 +17,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use gap_core::{NdArray, StreamHandle, ToolContext, ToolError, Value, ValueMap};
-use rhai::{Dynamic, Engine, EvalAltResult, AST};
+use rhai::{AST, Dynamic, Engine, EvalAltResult};
 
 use crate::error::ExecError;
 use crate::issue::Issue;
@@ -150,10 +150,19 @@ impl ScriptRuntime {
     }
 
     /// Runs `run(ctx, inputs)` of `file` on the current (blocking) thread.
-    pub fn run_blocking(&self, file: &Path, display_name: &str, ctx: ToolContext, inputs: ValueMap, runtime: tokio::runtime::Handle) -> Result<ScriptOutput, ExecError> {
+    pub fn run_blocking(
+        &self,
+        file: &Path,
+        display_name: &str,
+        ctx: ToolContext,
+        inputs: ValueMap,
+        runtime: tokio::runtime::Handle,
+    ) -> Result<ScriptOutput, ExecError> {
         let ast = self.ast(file)?;
-        let script_err = |line: Option<usize>, message: String| ExecError::Script { file: display_name.to_string(), line, message };
-        let (inputs, dropped_inputs, required_outputs) = apply_signature(&self.engine, &ast, inputs).map_err(|m| script_err(None, m))?;
+        let script_err =
+            |line: Option<usize>, message: String| ExecError::Script { file: display_name.to_string(), line, message };
+        let (inputs, dropped_inputs, required_outputs) =
+            apply_signature(&self.engine, &ast, inputs).map_err(|m| script_err(None, m))?;
         let cancel = ctx.cancel_token().clone();
         let terminal = Arc::new(Mutex::new(None));
         let sctx = ScriptCtx { ctx, runtime, terminal: terminal.clone() };
@@ -180,11 +189,16 @@ impl ScriptRuntime {
 }
 
 /// Drops undeclared inputs and lists required outputs, when the script declares `signature()`.
-fn apply_signature(engine: &Engine, ast: &AST, inputs: ValueMap) -> Result<(ValueMap, Vec<String>, Vec<String>), String> {
+fn apply_signature(
+    engine: &Engine,
+    ast: &AST,
+    inputs: ValueMap,
+) -> Result<(ValueMap, Vec<String>, Vec<String>), String> {
     let Some(sig) = signature(engine, ast)? else {
         return Ok((inputs, vec![], vec![]));
     };
-    let declared: Vec<String> = sig.get("inputs").and_then(Value::as_map).map(|m| m.keys().cloned().collect()).unwrap_or_default();
+    let declared: Vec<String> =
+        sig.get("inputs").and_then(Value::as_map).map(|m| m.keys().cloned().collect()).unwrap_or_default();
     let (kept, dropped): (ValueMap, ValueMap) = inputs.into_iter().partition(|(k, _)| declared.contains(k));
     let required = sig
         .get("outputs")
@@ -220,7 +234,9 @@ fn map_eval_error(mut err: EvalAltResult, file: &str) -> ExecError {
     }
     let line = err.position().line();
     let message = match &err {
-        EvalAltResult::ErrorTerminated(token, _) if token.to_string() == CANCELLED => return ExecError::Tool(ToolError::Cancelled),
+        EvalAltResult::ErrorTerminated(token, _) if token.to_string() == CANCELLED => {
+            return ExecError::Tool(ToolError::Cancelled);
+        }
         EvalAltResult::ErrorTerminated(token, _) => token.to_string(),
         EvalAltResult::ErrorRuntime(value, _) => value.to_string(),
         EvalAltResult::ErrorTooManyOperations(_) => "script operation budget exceeded".to_string(),
@@ -232,8 +248,9 @@ fn map_eval_error(mut err: EvalAltResult, file: &str) -> ExecError {
 /// Validator hook (R1–R3): the script exists, compiles and defines `run(ctx, inputs)`.
 pub fn check_script(dir: &Path, script: &str, path: &str) -> Result<(), Issue> {
     let file = dir.join(script);
-    let text = std::fs::read_to_string(&file)
-        .map_err(|e| Issue::error("R1", path, format!("script '{script}' cannot be read from {}: {e}", dir.display())))?;
+    let text = std::fs::read_to_string(&file).map_err(|e| {
+        Issue::error("R1", path, format!("script '{script}' cannot be read from {}: {e}", dir.display()))
+    })?;
     let engine = Engine::new_raw();
     let ast = engine.compile(&text).map_err(|e| {
         let line = e.position().line().map(|l| format!(":{l}")).unwrap_or_default();
@@ -324,7 +341,9 @@ fn register_api(engine: &mut Engine) {
         });
     engine
         .register_type_with_name::<NdArray>("NdArray")
-        .register_get("shape", |a: &mut NdArray| a.shape().iter().map(|d| Dynamic::from(*d as i64)).collect::<rhai::Array>())
+        .register_get("shape", |a: &mut NdArray| {
+            a.shape().iter().map(|d| Dynamic::from(*d as i64)).collect::<rhai::Array>()
+        })
         .register_get("dtype", |a: &mut NdArray| a.dtype().name().to_string())
         .register_fn("len", |a: &mut NdArray| a.len() as i64)
         .register_fn("to_list", |a: &mut NdArray| to_dynamic(Value::from(&a.to_json())))

@@ -7,7 +7,9 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use futures::future::BoxFuture;
-use gap_core::{CancellationToken, LatestValue, Publisher, StreamHandle, ToolContext, ToolError, ToolRegistry, Value, ValueMap};
+use gap_core::{
+    CancellationToken, LatestValue, Publisher, StreamHandle, ToolContext, ToolError, ToolRegistry, Value, ValueMap,
+};
 use tokio::sync::watch;
 
 #[derive(Clone)]
@@ -99,7 +101,11 @@ pub fn observation_period(meta_hz: Option<&serde_json::Value>, env_hz: Option<St
 
 /// Polls `robot.get_observation` every `period` into a slot until `cancel` fires. Poll errors
 /// keep the last good value and back off from 0.1 s, doubling to 1 s.
-pub fn spawn_observation_poller(registry: Arc<ToolRegistry>, period: Duration, cancel: CancellationToken) -> (StreamHandle, tokio::task::JoinHandle<()>) {
+pub fn spawn_observation_poller(
+    registry: Arc<ToolRegistry>,
+    period: Duration,
+    cancel: CancellationToken,
+) -> (StreamHandle, tokio::task::JoinHandle<()>) {
     let slot = StreamSlot::new("observation_stream");
     let handle = slot.handle();
     let task = tokio::spawn(async move {

@@ -184,10 +184,10 @@ impl Trace {
             status: status.map(str::to_string),
             detail,
         };
-        if let Some(f) = state.events_file.as_mut() {
-            if let Ok(line) = serde_json::to_string(&event) {
-                let _ = writeln!(f, "{line}");
-            }
+        if let Some(f) = state.events_file.as_mut()
+            && let Ok(line) = serde_json::to_string(&event)
+        {
+            let _ = writeln!(f, "{line}");
         }
         for o in &self.observers {
             o.on_event(&event);
@@ -261,10 +261,10 @@ impl Trace {
         };
         self.emit(&mut s, "node_started", Some(name), Some("running"), json!({}));
         drop(s);
-        if let Some(calls) = self.node_dir(name).map(|d| d.join("calls")) {
-            if calls.exists() {
-                let _ = fs::remove_dir_all(calls);
-            }
+        if let Some(calls) = self.node_dir(name).map(|d| d.join("calls"))
+            && calls.exists()
+        {
+            let _ = fs::remove_dir_all(calls);
         }
         visit
     }
@@ -330,7 +330,13 @@ impl Trace {
             self.emit(&mut s, "error_recorded", Some(name), Some("error"), json!({"error": e}));
         }
         let status = if error.is_some() { "error" } else { "ok" };
-        self.emit(&mut s, "node_finished", Some(name), Some(status), json!({"success": error.is_none(), "duration_ms": duration_ms}));
+        self.emit(
+            &mut s,
+            "node_finished",
+            Some(name),
+            Some(status),
+            json!({"success": error.is_none(), "duration_ms": duration_ms}),
+        );
         self.maybe_flush(&mut s);
     }
 
@@ -363,7 +369,7 @@ impl Trace {
         let mut s = self.lock();
         let seq = s.stream_seq;
         s.stream_seq += 1;
-        if self.stream_sample_n == 0 || seq % self.stream_sample_n != 0 {
+        if self.stream_sample_n == 0 || !seq.is_multiple_of(self.stream_sample_n) {
             return;
         }
         if let Some(dir) = self.node_dir(node) {
@@ -372,7 +378,13 @@ impl Trace {
             let _ = write_json(&dir.join("value.json"), &summarize(value));
             let _ = write_json(&dir.join("meta.json"), &json!({"stream": stream, "sampled_at": sampled_at}));
         }
-        self.emit(&mut s, "stream_read", Some(node), None, json!({"seq": seq, "stream": stream, "sampled_at": sampled_at}));
+        self.emit(
+            &mut s,
+            "stream_read",
+            Some(node),
+            None,
+            json!({"seq": seq, "stream": stream, "sampled_at": sampled_at}),
+        );
     }
 
     /// Sets the final status and writes `dag_trace.json`.
@@ -448,7 +460,13 @@ impl CallRecorder for Trace {
             let _ = write_json(&call_dir.join("response.json"), &response);
         }
         let mut s = self.lock();
-        self.emit(&mut s, "subcall_recorded", Some(node_id), None, json!({"seq": seq, "tool": tool, "ok": result.is_ok()}));
+        self.emit(
+            &mut s,
+            "subcall_recorded",
+            Some(node_id),
+            None,
+            json!({"seq": seq, "tool": tool, "ok": result.is_ok()}),
+        );
     }
 }
 
@@ -464,10 +482,7 @@ fn write_value_files(dir: &Path, visit: u32, file: &str, prefix: &str, value: &V
     let summary = summarize(value);
     let _ = write_json(&dir.join(file), &summary);
     let _ = write_json(&dir.join("iters").join(format!("{visit:03}")).join(file), &summary);
-    save_assets(&dir.join("assets"), prefix, value)
-        .into_iter()
-        .map(|p| format!("assets/{p}"))
-        .collect()
+    save_assets(&dir.join("assets"), prefix, value).into_iter().map(|p| format!("assets/{p}")).collect()
 }
 
 fn copy_dir(src: &Path, dst: &Path) -> std::io::Result<()> {
@@ -536,19 +551,22 @@ fn collect_assets(prefix: &str, value: &Value, out: &mut Vec<(String, Asset)>) {
             let shape = a.shape();
             match (a.dtype(), shape) {
                 (DType::U8, [_, _, 3]) => out.push((asset_name(prefix, "rgb", "png"), Asset::Rgb(a.clone()))),
-                (DType::U8 | DType::Bool, [_, _]) => out.push((asset_name(prefix, "mask", "png"), Asset::Mask(a.clone()))),
+                (DType::U8 | DType::Bool, [_, _]) => {
+                    out.push((asset_name(prefix, "mask", "png"), Asset::Mask(a.clone())))
+                }
                 (DType::F32, [_, _]) => out.push((asset_name(prefix, "depth", "npy"), Asset::Npy(a.clone()))),
                 _ if a.len() >= SUMMARY_MIN_ELEMENTS => out.push((format!("{prefix}.npy"), Asset::Npy(a.clone()))),
                 _ => {}
             }
         }
         Value::Map(m) => {
-            if let Some(Value::Array(points)) = m.get("points") {
-                if matches!(points.shape(), [_, 3]) && !points.is_empty() {
-                    let colors = m.get("colors").and_then(Value::as_array).cloned();
-                    out.push((asset_name(prefix, "cloud", "npz"), Asset::Cloud { points: points.clone(), colors }));
-                    return;
-                }
+            if let Some(Value::Array(points)) = m.get("points")
+                && matches!(points.shape(), [_, 3])
+                && !points.is_empty()
+            {
+                let colors = m.get("colors").and_then(Value::as_array).cloned();
+                out.push((asset_name(prefix, "cloud", "npz"), Asset::Cloud { points: points.clone(), colors }));
+                return;
             }
             for (k, v) in m {
                 collect_assets(&format!("{prefix}_{k}"), v, out);
@@ -556,7 +574,8 @@ fn collect_assets(prefix: &str, value: &Value, out: &mut Vec<(String, Asset)>) {
         }
         Value::List(items) => {
             for (i, item) in items.iter().enumerate() {
-                let label = item.get("name").and_then(Value::as_str).map(str::to_string).unwrap_or_else(|| i.to_string());
+                let label =
+                    item.get("name").and_then(Value::as_str).map(str::to_string).unwrap_or_else(|| i.to_string());
                 collect_assets(&format!("{prefix}_{label}"), item, out);
             }
         }
@@ -612,7 +631,12 @@ fn write_cloud_npz(path: &Path, points: &NdArray, colors: Option<&NdArray>) -> s
     zip.start_file("positions.npy", options).map_err(std::io::Error::other)?;
     zip.write_all(&npy_bytes(&positions))?;
     if let Some(c) = colors {
-        let scaled: Vec<u8> = c.to_f64_vec().map_err(std::io::Error::other)?.iter().map(|x| (x * 255.0).round().clamp(0.0, 255.0) as u8).collect();
+        let scaled: Vec<u8> = c
+            .to_f64_vec()
+            .map_err(std::io::Error::other)?
+            .iter()
+            .map(|x| (x * 255.0).round().clamp(0.0, 255.0) as u8)
+            .collect();
         let colors = NdArray::from_u8(c.shape().to_vec(), scaled).map_err(std::io::Error::other)?;
         zip.start_file("colors.npy", options).map_err(std::io::Error::other)?;
         zip.write_all(&npy_bytes(&colors))?;
@@ -647,7 +671,8 @@ mod tests {
     fn assets_follow_naming() {
         let rgb = NdArray::from_u8(vec![4, 4, 3], vec![0; 48]).unwrap();
         let depth = NdArray::from_f32(vec![4, 4], &[0.5; 16]).unwrap();
-        let cam = Value::map([("name", "agentview".into()), ("rgb", Value::Array(rgb)), ("depth", Value::Array(depth))]);
+        let cam =
+            Value::map([("name", "agentview".into()), ("rgb", Value::Array(rgb)), ("depth", Value::Array(depth))]);
         let obs = Value::map([("cameras", Value::List(vec![cam]))]);
         let mut found = Vec::new();
         collect_assets("output", &obs, &mut found);

@@ -107,7 +107,11 @@ impl<'a> Validator<'a> {
                 self.error("W4", node_path("", name), format!("node '{name}' is not reachable from START"));
             }
             if !has_outgoing(top, name) {
-                self.error("W5", node_path("", name), format!("node '{name}' has no outgoing edge or conditional_edges entry"));
+                self.error(
+                    "W5",
+                    node_path("", name),
+                    format!("node '{name}' has no outgoing edge or conditional_edges entry"),
+                );
             }
         }
         for (src, ce) in &top.conditional_edges {
@@ -117,24 +121,36 @@ impl<'a> Validator<'a> {
             }
             for (value, target) in &ce.mapping {
                 if target != "END" && !top.nodes.contains_key(target) {
-                    self.error("W6", format!("{path}.mapping.{value}"), format!("mapping target '{target}' is not a declared node"));
+                    self.error(
+                        "W6",
+                        format!("{path}.mapping.{value}"),
+                        format!("mapping target '{target}' is not a declared node"),
+                    );
                 }
             }
             self.router_field_rule(top, src, ce.router_field.as_deref(), &path);
         }
         for (name, node) in &top.nodes {
-            if let NodeKind::Subgraph { subgraph } = &node.kind {
-                if !self.wf.subgraphs.contains_key(subgraph) {
-                    let hint = gap_core::tool::closest(subgraph, self.wf.subgraphs.keys().map(String::as_str))
-                        .map(|s| format!(" (did you mean '{s}'?)"))
-                        .unwrap_or_default();
-                    self.error("W7", format!("nodes.{name}.ref"), format!("subgraph '{subgraph}' is not declared under 'subgraphs'{hint}"));
-                }
+            if let NodeKind::Subgraph { subgraph } = &node.kind
+                && !self.wf.subgraphs.contains_key(subgraph)
+            {
+                let hint = gap_core::tool::closest(subgraph, self.wf.subgraphs.keys().map(String::as_str))
+                    .map(|s| format!(" (did you mean '{s}'?)"))
+                    .unwrap_or_default();
+                self.error(
+                    "W7",
+                    format!("nodes.{name}.ref"),
+                    format!("subgraph '{subgraph}' is not declared under 'subgraphs'{hint}"),
+                );
             }
         }
         self.producer_rule(&reach);
         if !top.nodes.values().any(|n| n.kind.is_end()) {
-            self.error("W9", "nodes", "the workflow has no end node; add e.g. {\"done\": {\"type\": \"end\", \"status\": \"success\"}}");
+            self.error(
+                "W9",
+                "nodes",
+                "the workflow has no end node; add e.g. {\"done\": {\"type\": \"end\", \"status\": \"success\"}}",
+            );
         }
         self.ref_rules(top, "", None);
         self.tool_rules(top, "");
@@ -204,7 +220,11 @@ impl<'a> Validator<'a> {
         for (i, (a, b)) in scope.edges.iter().enumerate() {
             for (end, n, pseudo_ok) in [("source", a, "START"), ("target", b, "END")] {
                 if n != pseudo_ok && !scope.nodes.contains_key(n) {
-                    self.error("S5", format!("{prefix}edges.{i}"), format!("edge {end} '{n}' is not a node of subgraph '{name}'"));
+                    self.error(
+                        "S5",
+                        format!("{prefix}edges.{i}"),
+                        format!("edge {end} '{n}' is not a node of subgraph '{name}'"),
+                    );
                 }
             }
         }
@@ -229,7 +249,11 @@ impl<'a> Validator<'a> {
             }
             for (value, target) in &ce.mapping {
                 if target != "END" && !scope.nodes.contains_key(target) {
-                    self.error("S5", format!("{path}.mapping.{value}"), format!("mapping target '{target}' is not a node of subgraph '{name}'"));
+                    self.error(
+                        "S5",
+                        format!("{path}.mapping.{value}"),
+                        format!("mapping target '{target}' is not a node of subgraph '{name}'"),
+                    );
                 }
             }
             self.router_field_rule(scope, src, ce.router_field.as_deref(), &path);
@@ -237,18 +261,34 @@ impl<'a> Validator<'a> {
         self.ref_rules(scope, &prefix, Some(sg));
         for (out, r) in &sg.outputs {
             if !scope.nodes.contains_key(&r.head) {
-                self.error("S6", format!("{prefix}outputs.{out}"), format!("output '{out}' binds '{}', whose head '{}' is not a node of this subgraph", r.raw, r.head));
+                self.error(
+                    "S6",
+                    format!("{prefix}outputs.{out}"),
+                    format!("output '{out}' binds '{}', whose head '{}' is not a node of this subgraph", r.raw, r.head),
+                );
             }
         }
         if sg.exit.success_values.is_empty() {
-            self.error("S7", format!("{prefix}exit.success_values"), "success_values must list at least one exit value");
+            self.error(
+                "S7",
+                format!("{prefix}exit.success_values"),
+                "success_values must list at least one exit value",
+            );
         }
         if let Some(on_error) = &sg.on_error {
             if scope.nodes.contains_key(on_error) {
-                self.error("S9", format!("{prefix}on_error"), format!("on_error '{on_error}' is a node name; it must be a pure exit symbol"));
+                self.error(
+                    "S9",
+                    format!("{prefix}on_error"),
+                    format!("on_error '{on_error}' is a node name; it must be a pure exit symbol"),
+                );
             }
             if scope.conditional_edges.values().any(|ce| ce.mapping.values().any(|t| t == on_error)) {
-                self.error("S10", format!("{prefix}on_error"), format!("on_error '{on_error}' is used as a mapping target"));
+                self.error(
+                    "S10",
+                    format!("{prefix}on_error"),
+                    format!("on_error '{on_error}' is used as a mapping target"),
+                );
             }
         }
         for (i, value) in sg.exit.success_values.iter().enumerate() {
@@ -269,7 +309,11 @@ impl<'a> Validator<'a> {
         }
         for (input, ty) in &sg.inputs {
             if !is_known_type(ty) {
-                self.error("S14", format!("{prefix}inputs.{input}"), format!("type '{ty}' of input '{input}' is not a known type name"));
+                self.error(
+                    "S14",
+                    format!("{prefix}inputs.{input}"),
+                    format!("type '{ty}' of input '{input}' is not a known type name"),
+                );
             }
         }
         self.ordering_rule(scope, &prefix);
@@ -289,7 +333,10 @@ impl<'a> Validator<'a> {
                             (Some(field), Some(sg)) if !sg.inputs.contains_key(field) => self.error(
                                 "S5",
                                 path,
-                                format!("'{}' reads input '{field}', which this subgraph does not declare under 'inputs'", r.raw),
+                                format!(
+                                    "'{}' reads input '{field}', which this subgraph does not declare under 'inputs'",
+                                    r.raw
+                                ),
                             ),
                             _ => {}
                         }
@@ -297,7 +344,11 @@ impl<'a> Validator<'a> {
                         let hint = gap_core::tool::closest(&r.head, scope.nodes.keys().map(String::as_str))
                             .map(|s| format!(" (did you mean '{s}'?)"))
                             .unwrap_or_default();
-                        self.error("S5", path, format!("'{}' refers to '{}', which is not a node in this scope{hint}", r.raw, r.head));
+                        self.error(
+                            "S5",
+                            path,
+                            format!("'{}' refers to '{}', which is not a node in this scope{hint}", r.raw, r.head),
+                        );
                     }
                 }
             }
@@ -325,7 +376,11 @@ impl<'a> Validator<'a> {
             for p in producers {
                 let path = node_path(prefix, n);
                 if start_targets.contains(n.as_str()) {
-                    self.error("S12", path, format!("'{n}' starts at START but reads '{p}', which may not have run yet"));
+                    self.error(
+                        "S12",
+                        path,
+                        format!("'{n}' starts at START but reads '{p}', which may not have run yet"),
+                    );
                     continue;
                 }
                 for source in preds.get(n.as_str()).into_iter().flatten().filter(|s| **s != p) {
@@ -347,14 +402,21 @@ impl<'a> Validator<'a> {
         for (n, node) in &scope.nodes {
             let calls: Vec<(String, &str, gap_core::ValueMap, Vec<String>)> = match &node.kind {
                 NodeKind::Tool { tool } => {
-                    let literals = node.inputs.iter().map(|(k, i)| (k.clone(), i.literal().cloned().unwrap_or_default())).collect();
-                    let refs = node.inputs.iter().filter(|(_, i)| i.literal().is_none()).map(|(k, _)| k.clone()).collect();
+                    let literals = node
+                        .inputs
+                        .iter()
+                        .map(|(k, i)| (k.clone(), i.literal().cloned().unwrap_or_default()))
+                        .collect();
+                    let refs =
+                        node.inputs.iter().filter(|(_, i)| i.literal().is_none()).map(|(k, _)| k.clone()).collect();
                     vec![(format!("{prefix}nodes.{n}"), tool.as_str(), literals, refs)]
                 }
                 NodeKind::End { recovery, .. } => recovery
                     .iter()
                     .enumerate()
-                    .map(|(i, c)| (format!("{prefix}nodes.{n}.recovery.{i}"), c.tool.as_str(), c.inputs.clone(), vec![]))
+                    .map(|(i, c)| {
+                        (format!("{prefix}nodes.{n}.recovery.{i}"), c.tool.as_str(), c.inputs.clone(), vec![])
+                    })
                     .collect(),
                 _ => vec![],
             };
@@ -363,7 +425,11 @@ impl<'a> Validator<'a> {
                     let hint = gap_core::tool::closest(tool, registry.names())
                         .map(|s| format!(" (did you mean '{s}'?)"))
                         .unwrap_or_default();
-                    self.warning("T2", format!("{path}.tool"), format!("tool '{tool}' is not registered here{hint}; it must be provided at run time"));
+                    self.warning(
+                        "T2",
+                        format!("{path}.tool"),
+                        format!("tool '{tool}' is not registered here{hint}; it must be provided at run time"),
+                    );
                     continue;
                 };
                 let is_literal = |k: &str| !refs.iter().any(|r| r == k);

@@ -207,7 +207,11 @@ pub fn resolve_workflow_file(path: &Path) -> Result<PathBuf, Issue> {
                 return Ok(candidate);
             }
         }
-        return Err(Issue::error("L1", "", format!("{} holds no workflow.json, workflow.yaml or workflow.yml", path.display())));
+        return Err(Issue::error(
+            "L1",
+            "",
+            format!("{} holds no workflow.json, workflow.yaml or workflow.yml", path.display()),
+        ));
     }
     if path.is_file() {
         Ok(path.to_path_buf())
@@ -227,19 +231,32 @@ pub fn load_path(path: &Path, placeholders: &IndexMap<String, String>) -> Result
 }
 
 /// Loads a workflow from text (JSON, or YAML when `is_yaml`).
-pub fn load_text(text: &str, is_yaml: bool, dir: PathBuf, placeholders: &IndexMap<String, String>) -> Result<Workflow, Issues> {
+pub fn load_text(
+    text: &str,
+    is_yaml: bool,
+    dir: PathBuf,
+    placeholders: &IndexMap<String, String>,
+) -> Result<Workflow, Issues> {
     let parsed: Result<J, String> = if is_yaml {
         serde_yaml_ng::from_str(text).map_err(|e| e.to_string())
     } else {
         serde_json::from_str(text).map_err(|e| e.to_string())
     };
-    let mut json = parsed.map_err(|e| Issues::one(Issue::error("L1", "", format!("not valid {}: {e}", if is_yaml { "YAML" } else { "JSON" }))))?;
+    let mut json = parsed.map_err(|e| {
+        Issues::one(Issue::error("L1", "", format!("not valid {}: {e}", if is_yaml { "YAML" } else { "JSON" })))
+    })?;
     let missing = template::substitute(&mut json, placeholders);
     if !missing.is_empty() {
         return Err(Issues(
             missing
                 .into_iter()
-                .map(|(path, name)| Issue::error("L9", path, format!("placeholder '{{{{{name}}}}}' has no value; pass --set {name}=VALUE")))
+                .map(|(path, name)| {
+                    Issue::error(
+                        "L9",
+                        path,
+                        format!("placeholder '{{{{{name}}}}}' has no value; pass --set {name}=VALUE"),
+                    )
+                })
                 .collect(),
         ));
     }
@@ -277,8 +294,10 @@ fn kind_of(j: &J) -> &'static str {
 }
 
 const ROOT_KEYS: [&str; 6] = ["version", "meta", "nodes", "edges", "conditional_edges", "subgraphs"];
-const SUBGRAPH_KEYS: [&str; 10] = ["skill", "agent", "inputs", "outputs", "nodes", "edges", "conditional_edges", "exit", "on_error", "stage"];
-const NODE_KEYS: [&str; 9] = ["type", "inputs", "streaming", "script", "tool", "ref", "status", "recovery", "timeout_s"];
+const SUBGRAPH_KEYS: [&str; 10] =
+    ["skill", "agent", "inputs", "outputs", "nodes", "edges", "conditional_edges", "exit", "on_error", "stage"];
+const NODE_KEYS: [&str; 9] =
+    ["type", "inputs", "streaming", "script", "tool", "ref", "status", "recovery", "timeout_s"];
 const RECOVERY_KEYS: [&str; 2] = ["tool", "inputs"];
 const CONDITIONAL_KEYS: [&str; 2] = ["router_field", "mapping"];
 const EXIT_KEYS: [&str; 2] = ["router_field", "success_values"];
@@ -377,7 +396,11 @@ impl Loader {
                             Some(raw) => {
                                 outputs.insert(name.clone(), RefPath::parse(raw));
                             }
-                            None => self.err("L4", join(&p, name), "an output binding must be a {\"$ref\": \"node.field\"} object"),
+                            None => self.err(
+                                "L4",
+                                join(&p, name),
+                                "an output binding must be a {\"$ref\": \"node.field\"} object",
+                            ),
                         }
                     }
                 }
@@ -387,7 +410,11 @@ impl Loader {
         let scope = self.scope(obj, path, true);
         let exit = match obj.get("exit") {
             None => {
-                self.err("L3", join(path, "exit"), "a subgraph needs an 'exit' block: {\"router_field\": null, \"success_values\": [...]}");
+                self.err(
+                    "L3",
+                    join(path, "exit"),
+                    "a subgraph needs an 'exit' block: {\"router_field\": null, \"success_values\": [...]}",
+                );
                 None
             }
             Some(e) => self.exit(e, &join(path, "exit")),
@@ -398,11 +425,11 @@ impl Loader {
     }
 
     fn exit(&mut self, j: &J, path: &str) -> Option<Exit> {
-        if let Some(obj) = j.as_object() {
-            if obj.contains_key("values") {
-                self.err("L5", join(path, "values"), "'exit.values' is the v2 form; rename it to 'exit.success_values'");
-                return None;
-            }
+        if let Some(obj) = j.as_object()
+            && obj.contains_key("values")
+        {
+            self.err("L5", join(path, "values"), "'exit.values' is the v2 form; rename it to 'exit.success_values'");
+            return None;
         }
         let obj = self.object(j, path, &EXIT_KEYS)?;
         let router_field = self.router_field(obj, path);
@@ -416,7 +443,11 @@ impl Loader {
                     }
                 }
             }
-            Some(other) => self.err("L4", join(path, "success_values"), format!("expected a list of strings, found {}", kind_of(other))),
+            Some(other) => self.err(
+                "L4",
+                join(path, "success_values"),
+                format!("expected a list of strings, found {}", kind_of(other)),
+            ),
         }
         Some(Exit { router_field: router_field?, success_values })
     }
@@ -426,7 +457,11 @@ impl Loader {
             None | Some(J::Null) => Some(None),
             Some(J::String(s)) => Some(Some(s.clone())),
             Some(other) => {
-                self.err("L4", join(path, "router_field"), format!("expected a string or null, found {}", kind_of(other)));
+                self.err(
+                    "L4",
+                    join(path, "router_field"),
+                    format!("expected a string or null, found {}", kind_of(other)),
+                );
                 None
             }
         }
@@ -456,11 +491,17 @@ impl Loader {
                     for (i, e) in list.iter().enumerate() {
                         match e.as_array().map(Vec::as_slice) {
                             Some([J::String(a), J::String(b)]) => scope.edges.push((a.clone(), b.clone())),
-                            _ => self.err("L4", join(&p, &i.to_string()), format!("an edge is a [source, target] pair of node names, found {e}")),
+                            _ => self.err(
+                                "L4",
+                                join(&p, &i.to_string()),
+                                format!("an edge is a [source, target] pair of node names, found {e}"),
+                            ),
                         }
                     }
                 }
-                None => self.err("L4", p, format!("expected a list of [source, target] pairs, found {}", kind_of(edges))),
+                None => {
+                    self.err("L4", p, format!("expected a list of [source, target] pairs, found {}", kind_of(edges)))
+                }
             }
         }
         if let Some(conds) = obj.get("conditional_edges") {
@@ -557,7 +598,11 @@ impl Loader {
                 return None;
             }
             other => {
-                self.err("L8", &type_path, format!("unknown node type '{other}'; expected tool, script, router, subgraph, noop or end"));
+                self.err(
+                    "L8",
+                    &type_path,
+                    format!("unknown node type '{other}'; expected tool, script, router, subgraph, noop or end"),
+                );
                 return None;
             }
         };
@@ -587,7 +632,11 @@ impl Loader {
             None | Some(J::Null) => None,
             Some(J::Number(n)) if n.as_f64().is_some_and(|t| t > 0.0) => n.as_f64(),
             Some(other) => {
-                self.err("L4", join(path, "timeout_s"), format!("expected a positive number of seconds, found {other}"));
+                self.err(
+                    "L4",
+                    join(path, "timeout_s"),
+                    format!("expected a positive number of seconds, found {other}"),
+                );
                 None
             }
         };
@@ -603,11 +652,11 @@ impl Loader {
         let mut calls = Vec::new();
         for (i, entry) in list.iter().enumerate() {
             let p = join(path, &i.to_string());
-            if let Some(obj) = entry.as_object() {
-                if obj.contains_key("service") || obj.contains_key("method") {
-                    self.err("L5", &p, "recovery entries with 'service'/'method' are the v2 form; write {\"tool\": \"<namespace>.<function>\", \"inputs\": {...}}");
-                    continue;
-                }
+            if let Some(obj) = entry.as_object()
+                && (obj.contains_key("service") || obj.contains_key("method"))
+            {
+                self.err("L5", &p, "recovery entries with 'service'/'method' are the v2 form; write {\"tool\": \"<namespace>.<function>\", \"inputs\": {...}}");
+                continue;
             }
             let Some(obj) = self.object(entry, &p, &RECOVERY_KEYS) else { continue };
             let tool = match obj.get("tool") {
@@ -621,7 +670,11 @@ impl Loader {
                 None => gap_core::ValueMap::new(),
                 Some(J::Object(m)) => m.iter().map(|(k, v)| (k.clone(), Value::from(v))).collect(),
                 Some(other) => {
-                    self.err("L4", join(&p, "inputs"), format!("expected an object of literals, found {}", kind_of(other)));
+                    self.err(
+                        "L4",
+                        join(&p, "inputs"),
+                        format!("expected an object of literals, found {}", kind_of(other)),
+                    );
                     continue;
                 }
             };
@@ -655,10 +708,7 @@ mod tests {
     fn ref_paths_parse_indices() {
         let r = RefPath::parse("obs.cameras.-1.name");
         assert_eq!(r.head, "obs");
-        assert_eq!(
-            r.segments,
-            vec![Segment::Key("cameras".into()), Segment::Index(-1), Segment::Key("name".into())]
-        );
+        assert_eq!(r.segments, vec![Segment::Key("cameras".into()), Segment::Index(-1), Segment::Key("name".into())]);
         assert_eq!(RefPath::parse("a.1x").segments, vec![Segment::Key("1x".into())]);
     }
 

@@ -4,8 +4,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use gap_core::{CancellationToken, NdArray, ToolContext, ToolRegistry, Value, ValueMap};
-use gap_executor::bundle::{StdioBundle, read_manifest};
 use gap_executor::ExecutorOptions;
+use gap_executor::bundle::{StdioBundle, read_manifest};
 use serde_json::json;
 
 use crate::support::{Log, in_subgraph, registry, repo_root, run_with};
@@ -19,7 +19,9 @@ fn echo_bundle() -> (tempfile::TempDir, PathBuf) {
     let dir = tmp.path().join("echo-tools");
     std::fs::create_dir(&dir).unwrap();
     std::fs::copy(src.join("server.py"), dir.join("server.py")).unwrap();
-    let manifest = std::fs::read_to_string(src.join("SKILL.md")).unwrap().replace("[python3, server.py]", &format!("[\"{}\", server.py]", python.display()));
+    let manifest = std::fs::read_to_string(src.join("SKILL.md"))
+        .unwrap()
+        .replace("[python3, server.py]", &format!("[\"{}\", server.py]", python.display()));
     std::fs::write(dir.join("SKILL.md"), manifest).unwrap();
     (tmp, dir)
 }
@@ -40,7 +42,10 @@ async fn python_bundle_tools_register_and_answer() {
     let mut reg = ToolRegistry::new();
     let (_tmp, bundle) = started(&mut reg).await;
     let names: Vec<&str> = reg.names().collect();
-    assert_eq!(names, ["echo-tools.echo", "echo-tools.array_stats", "echo-tools.fail", "echo-tools.slow", "echo-tools.die"]);
+    assert_eq!(
+        names,
+        ["echo-tools.echo", "echo-tools.array_stats", "echo-tools.fail", "echo-tools.slow", "echo-tools.die"]
+    );
     assert_eq!(reg.get("echo-tools.array_stats").unwrap().descriptor().guard_category(), Some("perception"));
     let reg = Arc::new(reg);
 

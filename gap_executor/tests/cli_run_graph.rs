@@ -23,7 +23,9 @@ fn echo_bundle_dir() -> (tempfile::TempDir, String) {
     let dir = tmp.path().join("echo-tools");
     std::fs::create_dir(&dir).unwrap();
     std::fs::copy(src.join("server.py"), dir.join("server.py")).unwrap();
-    let manifest = std::fs::read_to_string(src.join("SKILL.md")).unwrap().replace("[python3, server.py]", &format!("[\"{}\", server.py]", python.display()));
+    let manifest = std::fs::read_to_string(src.join("SKILL.md"))
+        .unwrap()
+        .replace("[python3, server.py]", &format!("[\"{}\", server.py]", python.display()));
     std::fs::write(dir.join("SKILL.md"), manifest).unwrap();
     let path = dir.display().to_string();
     (tmp, path)
@@ -56,11 +58,28 @@ fn success_prints_status_and_trace_dir_last() {
     let (_b, bundle) = echo_bundle_dir();
     let wf = workflow_dir(echo_workflow("echo-tools.echo", json!({"text": "{{greeting}}"})), &[]);
     let trace = wf.path().join("trace");
-    let out = run_graph(&[wf.path().to_str().unwrap(), "--tools", &bundle, "--set", "greeting=hello", "--trace-dir", trace.to_str().unwrap(), "-q"], wf.path());
+    let out = run_graph(
+        &[
+            wf.path().to_str().unwrap(),
+            "--tools",
+            &bundle,
+            "--set",
+            "greeting=hello",
+            "--trace-dir",
+            trace.to_str().unwrap(),
+            "-q",
+        ],
+        wf.path(),
+    );
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let line = last_line(&out);
-    assert!(line.starts_with("status: success at end node 'done'") && line.ends_with(&format!("trace: {}", trace.display())), "{line}");
-    let output: serde_json::Value = serde_json::from_slice(&std::fs::read(trace.join("node_data/sg.say/output.json")).unwrap()).unwrap();
+    assert!(
+        line.starts_with("status: success at end node 'done'")
+            && line.ends_with(&format!("trace: {}", trace.display())),
+        "{line}"
+    );
+    let output: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(trace.join("node_data/sg.say/output.json")).unwrap()).unwrap();
     assert_eq!(output, json!({"text": "hello"}));
 }
 
@@ -68,10 +87,14 @@ fn success_prints_status_and_trace_dir_last() {
 fn json_mode_reports_outputs() {
     let (_b, bundle) = echo_bundle_dir();
     let wf = workflow_dir(echo_workflow("echo-tools.echo", json!({"text": {"$ref": "in.word"}})), &[]);
-    let mut wf_json: serde_json::Value = serde_json::from_slice(&std::fs::read(wf.path().join("workflow.json")).unwrap()).unwrap();
+    let mut wf_json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(wf.path().join("workflow.json")).unwrap()).unwrap();
     wf_json["subgraphs"]["sg"]["inputs"] = json!({"word": "str"});
     std::fs::write(wf.path().join("workflow.json"), wf_json.to_string()).unwrap();
-    let out = run_graph(&[wf.path().to_str().unwrap(), "--tools", &bundle, "--inputs", "word=\"hi\"", "--no-trace", "--json", "-q"], wf.path());
+    let out = run_graph(
+        &[wf.path().to_str().unwrap(), "--tools", &bundle, "--inputs", "word=\"hi\"", "--no-trace", "--json", "-q"],
+        wf.path(),
+    );
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let result: serde_json::Value = serde_json::from_str(&last_line(&out)).unwrap();
     assert_eq!(result["status"], "success");
@@ -81,11 +104,18 @@ fn json_mode_reports_outputs() {
 
 #[test]
 fn invalid_workflow_exits_1_with_one_line_per_issue() {
-    let wf = workflow_dir(json!({"version": 3, "nodes": {"x": {"type": "teleport"}, "START": {"type": "noop"}}, "extra": 1}), &[]);
+    let wf = workflow_dir(
+        json!({"version": 3, "nodes": {"x": {"type": "teleport"}, "START": {"type": "noop"}}, "extra": 1}),
+        &[],
+    );
     let out = run_graph(&[wf.path().to_str().unwrap(), "--validate-only"], wf.path());
     assert_eq!(out.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&out.stderr);
-    for expected in ["L2 extra: unknown key 'extra'", "L8 nodes.x.type: unknown node type 'teleport'", "L6 nodes.START: 'START' is a reserved name"] {
+    for expected in [
+        "L2 extra: unknown key 'extra'",
+        "L8 nodes.x.type: unknown node type 'teleport'",
+        "L6 nodes.START: 'START' is a reserved name",
+    ] {
         assert!(stderr.contains(expected), "missing {expected:?} in:\n{stderr}");
     }
     assert_eq!(last_line(&out), "status: error");

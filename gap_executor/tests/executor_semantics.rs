@@ -45,13 +45,21 @@ async fn ready_nodes_of_one_step_overlap_in_time() {
             "b": {"type": "tool", "tool": "test.sleep", "inputs": {"secs": 0.3, "tag": "b"}},
             "join": {"type": "noop"}
         }),
-        json!([["START", "a"], ["START", "b"], ["a", "join"], ["b", "join"], ["join", "finished"], ["finished", "END"]]),
+        json!([
+            ["START", "a"],
+            ["START", "b"],
+            ["a", "join"],
+            ["b", "join"],
+            ["join", "finished"],
+            ["finished", "END"]
+        ]),
         json!({}),
     );
     let ran = run(wf, &[], &log, opts()).await;
     assert!(ran.outcome.success, "{}", ran.error());
     let (a, b) = (ran.output("sg.a"), ran.output("sg.b"));
-    let overlap = a["finished"].as_f64().unwrap().min(b["finished"].as_f64().unwrap()) - a["started"].as_f64().unwrap().max(b["started"].as_f64().unwrap());
+    let overlap = a["finished"].as_f64().unwrap().min(b["finished"].as_f64().unwrap())
+        - a["started"].as_f64().unwrap().max(b["started"].as_f64().unwrap());
     assert!(overlap > 0.0, "a={a} b={b}");
 }
 
@@ -63,7 +71,13 @@ async fn first_error_cancels_a_sleeping_sibling() {
             "sleeper": {"type": "tool", "tool": "test.sleep", "inputs": {"secs": 30}},
             "breaker": {"type": "tool", "tool": "test.fail", "inputs": {"message": "gripper jammed"}}
         }),
-        json!([["START", "sleeper"], ["START", "breaker"], ["sleeper", "finished"], ["breaker", "finished"], ["finished", "END"]]),
+        json!([
+            ["START", "sleeper"],
+            ["START", "breaker"],
+            ["sleeper", "finished"],
+            ["breaker", "finished"],
+            ["finished", "END"]
+        ]),
         json!({}),
     );
     let ran = run(wf, &[], &log, opts()).await;
@@ -139,7 +153,9 @@ async fn conditional_edge_back_reopens_the_loop_body() {
     let visits = Arc::new(std::sync::atomic::AtomicI64::new(0));
     let v = visits.clone();
     reg.register(
-        Arc::new(gap_core::FnTool::blocking(gap_core::ToolDescriptor::new("test.count", "counts"), move |_, _| Ok(gap_core::Value::Int(v.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1)))),
+        Arc::new(gap_core::FnTool::blocking(gap_core::ToolDescriptor::new("test.count", "counts"), move |_, _| {
+            Ok(gap_core::Value::Int(v.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1))
+        })),
         gap_core::Provider::Builtin,
     )
     .unwrap();
@@ -188,7 +204,15 @@ async fn loops_across_subgraph_visits_carry_outputs() {
     inputs.insert("limit".into(), 5.into());
     let inc = "fn run(ctx, inputs) { #{ count: inputs.count + 1 } }";
     let route = "fn run(ctx, inputs) { #{ route: if inputs.count >= inputs.limit { \"stop\" } else { \"again\" } } }";
-    let ran = run_with(wf, &[("inc.rhai", inc), ("loop.rhai", route)], registry(&log), opts(), inputs, CancellationToken::new()).await;
+    let ran = run_with(
+        wf,
+        &[("inc.rhai", inc), ("loop.rhai", route)],
+        registry(&log),
+        opts(),
+        inputs,
+        CancellationToken::new(),
+    )
+    .await;
     assert!(ran.outcome.success, "{}", ran.error());
     assert_eq!(ran.outcome.outputs["step_sg"]["count"], gap_core::Value::Int(5));
     assert_eq!(ran.node("step_sg.inc")["visits"], 5);
@@ -336,7 +360,11 @@ fn run(ctx, inputs) {
     let ran = run(wf, &[("stepper.rhai", script)], &log, opts()).await;
     assert!(!ran.outcome.success);
     assert_eq!(ran.outcome.end_node, None, "on_error must not catch a guard limit");
-    assert!(ran.error().contains("GuardLimitExceeded: guard limit exceeded for sim_step calls (6/5)"), "{}", ran.error());
+    assert!(
+        ran.error().contains("GuardLimitExceeded: guard limit exceeded for sim_step calls (6/5)"),
+        "{}",
+        ran.error()
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
@@ -360,7 +388,13 @@ async fn scripts_have_an_operation_budget() {
         json!([["START", "s"], ["s", "finished"], ["finished", "END"]]),
         json!({}),
     );
-    let options = ExecutorOptions { script_limits: gap_executor::script::ScriptLimits { max_operations: 10_000, wall_time: Duration::from_secs(10) }, ..opts() };
+    let options = ExecutorOptions {
+        script_limits: gap_executor::script::ScriptLimits {
+            max_operations: 10_000,
+            wall_time: Duration::from_secs(10),
+        },
+        ..opts()
+    };
     let ran = run(wf, &[("spin.rhai", "fn run(ctx, inputs) { loop { } }")], &log, options).await;
     assert!(ran.error().contains("operation budget exceeded"), "{}", ran.error());
 }
@@ -460,7 +494,10 @@ async fn invalid_workflow_does_not_run() {
     let ran = run(wf, &[], &log, opts()).await;
     let err = ran.error();
     assert!(err.contains("T1 subgraphs.sg.nodes.n.inputs: test.sleep: unknown parameter 'speed'"), "{err}");
-    assert!(err.contains("T1 subgraphs.sg.nodes.n.inputs: test.sleep: parameter 'secs': expected number, got string"), "{err}");
+    assert!(
+        err.contains("T1 subgraphs.sg.nodes.n.inputs: test.sleep: parameter 'secs': expected number, got string"),
+        "{err}"
+    );
     assert!(log.calls().is_empty());
     assert_eq!(ran.dag()["status"], "invalid");
 }

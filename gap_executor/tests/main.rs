@@ -1,9 +1,10 @@
 //! The one integration-test binary of gap_executor (one link, many areas).
+#![allow(clippy::unwrap_used, reason = "test fixtures fail loudly by design")]
 
 mod support;
 
-mod executor_semantics;
 mod bundle_stdio;
+mod cli_run_graph;
+mod executor_semantics;
 mod trace_layout;
 mod validation;
-mod cli_run_graph;

@@ -40,7 +40,8 @@ pub fn registry(log: &Arc<Log>) -> ToolRegistry {
     let l = log.clone();
     r.register(
         Arc::new(FnTool::new(
-            ToolDescriptor::new("test.sleep", "Sleeps, checking the cancel token").with_schema(schema(json!({"secs": {"type": "number"}, "tag": {}}), &["secs"])),
+            ToolDescriptor::new("test.sleep", "Sleeps, checking the cancel token")
+                .with_schema(schema(json!({"secs": {"type": "number"}, "tag": {}}), &["secs"])),
             move |ctx, args| {
                 let l = l.clone();
                 Box::pin(async move {
@@ -64,7 +65,8 @@ pub fn registry(log: &Arc<Log>) -> ToolRegistry {
     .unwrap();
     r.register(
         Arc::new(FnTool::blocking(
-            ToolDescriptor::new("test.fail", "Always fails").with_schema(schema(json!({"message": {"type": "string", "default": "boom"}}), &[])),
+            ToolDescriptor::new("test.fail", "Always fails")
+                .with_schema(schema(json!({"message": {"type": "string", "default": "boom"}}), &[])),
             |_, args| Err(ToolError::failed("test.fail", args["message"].as_str().unwrap_or("boom"))),
         )),
         Provider::Builtin,
@@ -72,16 +74,28 @@ pub fn registry(log: &Arc<Log>) -> ToolRegistry {
     .unwrap();
     let l = log.clone();
     r.register(
-        Arc::new(FnTool::blocking(ToolDescriptor::new("test.echo", "Returns its arguments").with_schema(json!({"type": "object", "additionalProperties": true})), move |ctx, args| {
-            l.calls.lock().unwrap().push(ctx.node_id().to_string());
-            Ok(Value::Map(args))
+        Arc::new(FnTool::blocking(
+            ToolDescriptor::new("test.echo", "Returns its arguments")
+                .with_schema(json!({"type": "object", "additionalProperties": true})),
+            move |ctx, args| {
+                l.calls.lock().unwrap().push(ctx.node_id().to_string());
+                Ok(Value::Map(args))
+            },
+        )),
+        Provider::Builtin,
+    )
+    .unwrap();
+    r.register(
+        Arc::new(FnTool::new(ToolDescriptor::new("test.noop", "Does nothing"), |_, _| {
+            Box::pin(async { Ok(Value::Null) })
         })),
         Provider::Builtin,
     )
     .unwrap();
-    r.register(Arc::new(FnTool::new(ToolDescriptor::new("test.noop", "Does nothing"), |_, _| Box::pin(async { Ok(Value::Null) }))), Provider::Builtin).unwrap();
     r.register(
-        Arc::new(FnTool::new(ToolDescriptor::new("test.step", "A guarded step").with_tags(["sim_step"]), |_, _| Box::pin(async { Ok(Value::Null) }))),
+        Arc::new(FnTool::new(ToolDescriptor::new("test.step", "A guarded step").with_tags(["sim_step"]), |_, _| {
+            Box::pin(async { Ok(Value::Null) })
+        })),
         Provider::Builtin,
     )
     .unwrap();
@@ -89,10 +103,14 @@ pub fn registry(log: &Arc<Log>) -> ToolRegistry {
         let l = log.clone();
         let tool = name.to_string();
         r.register(
-            Arc::new(FnTool::blocking(ToolDescriptor::new(name, "recovery").with_schema(json!({"type": "object", "additionalProperties": true})), move |_, _| {
-                l.calls.lock().unwrap().push(tool.clone());
-                Ok(Value::Null)
-            })),
+            Arc::new(FnTool::blocking(
+                ToolDescriptor::new(name, "recovery")
+                    .with_schema(json!({"type": "object", "additionalProperties": true})),
+                move |_, _| {
+                    l.calls.lock().unwrap().push(tool.clone());
+                    Ok(Value::Null)
+                },
+            )),
             Provider::Connector("test".into()),
         )
         .unwrap();
@@ -125,10 +143,17 @@ impl Ran {
         serde_json::from_slice(&std::fs::read(self.trace_dir.join("dag_trace.json")).unwrap()).unwrap()
     }
     pub fn node(&self, name: &str) -> serde_json::Value {
-        self.dag()["nodes"].as_array().unwrap().iter().find(|n| n["name"] == name).cloned().unwrap_or_else(|| panic!("no node {name} in trace"))
+        self.dag()["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["name"] == name)
+            .cloned()
+            .unwrap_or_else(|| panic!("no node {name} in trace"))
     }
     pub fn output(&self, node: &str) -> serde_json::Value {
-        serde_json::from_slice(&std::fs::read(self.trace_dir.join("node_data").join(node).join("output.json")).unwrap()).unwrap()
+        serde_json::from_slice(&std::fs::read(self.trace_dir.join("node_data").join(node).join("output.json")).unwrap())
+            .unwrap()
     }
     pub fn error(&self) -> String {
         self.outcome.error.as_ref().map(|e| e.to_string()).unwrap_or_default()
@@ -140,9 +165,17 @@ pub async fn run(wf: serde_json::Value, scripts: &[(&str, &str)], log: &Arc<Log>
     run_with(wf, scripts, registry(log), options, ValueMap::new(), CancellationToken::new()).await
 }
 
-pub async fn run_with(wf: serde_json::Value, scripts: &[(&str, &str)], registry: ToolRegistry, options: ExecutorOptions, inputs: ValueMap, cancel: CancellationToken) -> Ran {
+pub async fn run_with(
+    wf: serde_json::Value,
+    scripts: &[(&str, &str)],
+    registry: ToolRegistry,
+    options: ExecutorOptions,
+    inputs: ValueMap,
+    cancel: CancellationToken,
+) -> Ran {
     let dir = workflow_dir(wf, scripts);
-    let wf = workflow::load_path(dir.path(), &Default::default()).unwrap_or_else(|e| panic!("workflow does not load:\n{e}"));
+    let wf =
+        workflow::load_path(dir.path(), &Default::default()).unwrap_or_else(|e| panic!("workflow does not load:\n{e}"));
     let trace_root = tempfile::tempdir().unwrap();
     let trace_dir = trace_root.path().join("trace");
     let trace = Arc::new(Trace::create(&trace_dir, &wf, vec![]).unwrap());

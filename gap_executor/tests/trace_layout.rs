@@ -68,7 +68,14 @@ async fn run_layout_workflow(mode: CheckpointMode) -> (tempfile::TempDir, tempfi
             let depth = NdArray::from_f32(vec![8, 8], &[0.5; 64]).unwrap();
             let sub = ctx.registry().clone();
             let _ = sub;
-            Ok(Value::map([("cameras", Value::List(vec![Value::map([("name", "agentview".into()), ("rgb", Value::Array(rgb)), ("depth", Value::Array(depth))])]))]))
+            Ok(Value::map([(
+                "cameras",
+                Value::List(vec![Value::map([
+                    ("name", "agentview".into()),
+                    ("rgb", Value::Array(rgb)),
+                    ("depth", Value::Array(depth)),
+                ])]),
+            )]))
         })),
         Provider::Builtin,
     )
@@ -88,7 +95,11 @@ async fn run_layout_workflow(mode: CheckpointMode) -> (tempfile::TempDir, tempfi
     let wf = workflow::load_path(dir.path(), &Default::default()).unwrap();
     let trace_dir = tempfile::tempdir().unwrap();
     let trace = Arc::new(Trace::create(trace_dir.path(), &wf, vec![]).unwrap());
-    let exec = Executor::with_world(Arc::new(reg), ExecutorOptions { checkpoints: mode, ..Default::default() }, Some(Arc::new(Stub)));
+    let exec = Executor::with_world(
+        Arc::new(reg),
+        ExecutorOptions { checkpoints: mode, ..Default::default() },
+        Some(Arc::new(Stub)),
+    );
     let outcome = exec.execute(Arc::new(wf), ValueMap::new(), trace, CancellationToken::new()).await;
     (dir, trace_dir, outcome)
 }
@@ -99,13 +110,32 @@ async fn trace_layout_is_stable() {
     assert!(outcome.success, "{:?}", outcome.error);
     check_golden("trace_files.txt", &(files(trace_dir.path()).join("\n") + "\n"));
 
-    let dag: serde_json::Value = serde_json::from_slice(&std::fs::read(trace_dir.path().join("dag_trace.json")).unwrap()).unwrap();
+    let dag: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(trace_dir.path().join("dag_trace.json")).unwrap()).unwrap();
     let top_keys: Vec<&String> = dag.as_object().unwrap().keys().collect();
     let node_keys: Vec<&String> = dag["nodes"][0].as_object().unwrap().keys().collect();
     let edge_keys: Vec<&String> = dag["edges"][0].as_object().unwrap().keys().collect();
     let event_keys: Vec<&String> = dag["events"][0].as_object().unwrap().keys().collect();
-    let nodes: Vec<String> = dag["nodes"].as_array().unwrap().iter().map(|n| format!("{} {} {} {}", n["id"].as_str().unwrap(), n["name"].as_str().unwrap(), n["node_type"].as_str().unwrap(), n["status"].as_str().unwrap())).collect();
-    let events: Vec<String> = dag["events"].as_array().unwrap().iter().map(|e| format!("{} {}", e["event_type"].as_str().unwrap(), e["node_name"].as_str().unwrap_or("-"))).collect();
+    let nodes: Vec<String> = dag["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| {
+            format!(
+                "{} {} {} {}",
+                n["id"].as_str().unwrap(),
+                n["name"].as_str().unwrap(),
+                n["node_type"].as_str().unwrap(),
+                n["status"].as_str().unwrap()
+            )
+        })
+        .collect();
+    let events: Vec<String> = dag["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| format!("{} {}", e["event_type"].as_str().unwrap(), e["node_name"].as_str().unwrap_or("-")))
+        .collect();
     let summary = format!(
         "top: {top_keys:?}\nnode: {node_keys:?}\nedge: {edge_keys:?}\nevent: {event_keys:?}\n\nnodes:\n{}\n\nevents:\n{}\n",
         nodes.join("\n"),
@@ -113,9 +143,14 @@ async fn trace_layout_is_stable() {
     );
     check_golden("dag_trace_shape.txt", &summary);
 
-    let inputs: serde_json::Value = serde_json::from_slice(&std::fs::read(trace_dir.path().join("node_data/sg.think/resolved_inputs.json")).unwrap()).unwrap();
+    let inputs: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(trace_dir.path().join("node_data/sg.think/resolved_inputs.json")).unwrap(),
+    )
+    .unwrap();
     assert_eq!(inputs["obs"]["cameras"][0]["rgb"], "<ndarray shape=(8, 8, 3) dtype=uint8>");
-    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(trace_dir.path().join("node_data/sg.look/request.meta.json")).unwrap()).unwrap();
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(trace_dir.path().join("node_data/sg.look/request.meta.json")).unwrap())
+            .unwrap();
     assert_eq!(meta, json!({"tool": "test.camera"}));
     let events_lines = std::fs::read_to_string(trace_dir.path().join("events.jsonl")).unwrap().lines().count();
     assert_eq!(events_lines, dag["events"].as_array().unwrap().len());
@@ -131,7 +166,10 @@ async fn checkpoints_warn_records_and_raise_fails() {
     let (_wf, _t, raise) = run_layout_workflow(CheckpointMode::Raise).await;
     assert!(!raise.success);
     let err = raise.error.map(|e| e.to_string()).unwrap_or_default();
-    assert!(err.contains("VerificationFailed") || err.contains("checkpoints failed: subgraph 'sg': held failed"), "{err}");
+    assert!(
+        err.contains("VerificationFailed") || err.contains("checkpoints failed: subgraph 'sg': held failed"),
+        "{err}"
+    );
 
     let (_wf, _t, off) = run_layout_workflow(CheckpointMode::Off).await;
     assert!(off.success && off.checkpoint_results.is_empty());

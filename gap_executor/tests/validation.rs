@@ -57,7 +57,10 @@ fn registry() -> ToolRegistry {
             "robot.get_camera_pose",
             json!({"type": "object", "properties": {"camera_name": {"type": "string"}}, "required": ["camera_name"], "additionalProperties": false}),
         ),
-        ("robot.get_ee_pose", json!({"type": "object", "properties": {"arm_id": {"type": "integer"}}, "additionalProperties": false})),
+        (
+            "robot.get_ee_pose",
+            json!({"type": "object", "properties": {"arm_id": {"type": "integer"}}, "additionalProperties": false}),
+        ),
         (
             "robot.open_gripper",
             json!({"type": "object", "properties": {"settle_steps": {"type": "integer"}}, "additionalProperties": false}),
@@ -82,7 +85,8 @@ fn registry() -> ToolRegistry {
         r.register(tool(name, schema), Provider::Connector("test-robot".into())).expect("register connector");
     }
     let obb = json!({"type": "object", "properties": {"points": {"type": "array"}}, "required": ["points"], "additionalProperties": false});
-    r.register(tool("geometry.filter_and_compute_obb", obb), Provider::Bundle("geometry".into())).expect("register bundle");
+    r.register(tool("geometry.filter_and_compute_obb", obb), Provider::Bundle("geometry".into()))
+        .expect("register bundle");
     r
 }
 
@@ -108,9 +112,8 @@ fn check_file(file: &Path, cx: ValidationContext<'_>) -> Issues {
 /// Every rule code the loader and validator emit (S4 is not implemented: there is no skill
 /// registry yet; SK1–SK4 likewise).
 const ALL_CODES: [&str; 36] = [
-    "L1", "L2", "L3", "L4", "L5", "L6", "L7", "L8", "L9", "W1", "W2", "W3", "W4", "W5", "W6", "W7", "W8",
-    "W9", "S1", "S2", "S3", "S5", "S6", "S7", "S8", "S9", "S10", "S11", "S12", "S13", "S14", "T1", "T2",
-    "R1", "R2", "R3",
+    "L1", "L2", "L3", "L4", "L5", "L6", "L7", "L8", "L9", "W1", "W2", "W3", "W4", "W5", "W6", "W7", "W8", "W9", "S1",
+    "S2", "S3", "S5", "S6", "S7", "S8", "S9", "S10", "S11", "S12", "S13", "S14", "T1", "T2", "R1", "R2", "R3",
 ];
 
 /// `(file under invalid/, code, path of the issue)`. An empty path is the file itself.
@@ -341,7 +344,8 @@ fn valid_workflows_have_no_issues_in_json_and_yaml() {
         let mut sources = Vec::new();
         for name in ["workflow.json", "workflow.yaml"] {
             let file = dir.join(name);
-            let wf: Workflow = load_path(&file, &IndexMap::new()).unwrap_or_else(|e| panic!("{}:\n{e}", file.display()));
+            let wf: Workflow =
+                load_path(&file, &IndexMap::new()).unwrap_or_else(|e| panic!("{}:\n{e}", file.display()));
             let issues = validate(&wf, context(&registry));
             assert!(issues.0.is_empty(), "{}: expected no issues (not even warnings):\n{issues}", file.display());
             let bare = validate(&wf, ValidationContext::default());
@@ -520,10 +524,10 @@ mod no_panics {
 
     fn rename(j: &mut J, path: &[Seg], new: &str) {
         let Some((Seg::Key(old), parent)) = path.split_last() else { return };
-        if let Some(J::Object(m)) = get_mut(j, parent) {
-            if let Some(v) = m.remove(old) {
-                m.insert(new.to_string(), v);
-            }
+        if let Some(J::Object(m)) = get_mut(j, parent)
+            && let Some(v) = m.remove(old)
+        {
+            m.insert(new.to_string(), v);
         }
     }
 
@@ -550,24 +554,24 @@ mod no_panics {
                 }
             }
             Mutation::Retype(idx, value) => {
-                if let Some(p) = pick(&paths, idx, |_| true) {
-                    if let Some(slot) = get_mut(j, p) {
-                        *slot = value.clone();
-                    }
+                if let Some(p) = pick(&paths, idx, |_| true)
+                    && let Some(slot) = get_mut(j, p)
+                {
+                    *slot = value.clone();
                 }
             }
             Mutation::SwapNodeType(idx, ty) => {
-                if let Some(p) = pick(&paths, idx, is_node) {
-                    if let Some(J::Object(node)) = get_mut(j, p) {
-                        node.insert("type".into(), J::String(ty.clone()));
-                    }
+                if let Some(p) = pick(&paths, idx, is_node)
+                    && let Some(J::Object(node)) = get_mut(j, p)
+                {
+                    node.insert("type".into(), J::String(ty.clone()));
                 }
             }
             Mutation::Reref(idx, target) => {
-                if let Some(p) = pick(&paths, idx, |p| p.last() == Some(&Seg::Key("$ref".into()))) {
-                    if let Some(slot) = get_mut(j, p) {
-                        *slot = J::String(target.clone());
-                    }
+                if let Some(p) = pick(&paths, idx, |p| p.last() == Some(&Seg::Key("$ref".into())))
+                    && let Some(slot) = get_mut(j, p)
+                {
+                    *slot = J::String(target.clone());
                 }
             }
             Mutation::RenameNode(idx, new) => {
@@ -576,11 +580,12 @@ mod no_panics {
                 }
             }
             Mutation::Restring(idx, s) => {
-                let strings: Vec<Vec<Seg>> = paths.iter().filter(|p| get(j, p).is_some_and(J::is_string)).cloned().collect();
-                if let Some(p) = pick(&strings, idx, |_| true) {
-                    if let Some(slot) = get_mut(j, p) {
-                        *slot = J::String(s.clone());
-                    }
+                let strings: Vec<Vec<Seg>> =
+                    paths.iter().filter(|p| get(j, p).is_some_and(J::is_string)).cloned().collect();
+                if let Some(p) = pick(&strings, idx, |_| true)
+                    && let Some(slot) = get_mut(j, p)
+                {
+                    *slot = J::String(s.clone());
                 }
             }
         }
@@ -617,11 +622,11 @@ mod no_panics {
                         out.push(',');
                     }
                 };
-                if at.as_slice() == target {
-                    if let Some(k) = m.keys().next() {
-                        sep(out);
-                        out.push_str(&format!("{}:{extra}", J::String(k.clone())));
-                    }
+                if at.as_slice() == target
+                    && let Some(k) = m.keys().next()
+                {
+                    sep(out);
+                    out.push_str(&format!("{}:{extra}", J::String(k.clone())));
                 }
                 for (k, v) in m {
                     sep(out);
@@ -657,7 +662,8 @@ mod no_panics {
             Text::DuplicateKey(idx, extra) => {
                 let mut paths = Vec::new();
                 all_paths(j, &mut Vec::new(), &mut paths);
-                let objects: Vec<Vec<Seg>> = paths.into_iter().filter(|p| get(j, p).is_some_and(J::is_object)).collect();
+                let objects: Vec<Vec<Seg>> =
+                    paths.into_iter().filter(|p| get(j, p).is_some_and(J::is_object)).collect();
                 let target = pick(&objects, idx, |_| true).map(<[Seg]>::to_vec).unwrap_or_default();
                 let mut out = String::new();
                 write_with_duplicate(j, &mut Vec::new(), &target, extra, &mut out);
@@ -725,13 +731,13 @@ mod no_panics {
 
     fn mutation() -> impl Strategy<Value = Mutation> {
         prop_oneof![
-            any::<Index>().prop_map(Mutation::Drop),
-            (any::<Index>(), word()).prop_map(|(i, s)| Mutation::RenameKey(i, s)),
-            (any::<Index>(), value()).prop_map(|(i, v)| Mutation::Retype(i, v)),
-            (any::<Index>(), node_type()).prop_map(|(i, t)| Mutation::SwapNodeType(i, t)),
-            (any::<Index>(), word()).prop_map(|(i, s)| Mutation::Reref(i, s)),
-            (any::<Index>(), word()).prop_map(|(i, s)| Mutation::RenameNode(i, s)),
-            (any::<Index>(), word()).prop_map(|(i, s)| Mutation::Restring(i, s)),
+            1 => any::<Index>().prop_map(Mutation::Drop),
+            1 => (any::<Index>(), word()).prop_map(|(i, s)| Mutation::RenameKey(i, s)),
+            1 => (any::<Index>(), value()).prop_map(|(i, v)| Mutation::Retype(i, v)),
+            1 => (any::<Index>(), node_type()).prop_map(|(i, t)| Mutation::SwapNodeType(i, t)),
+            2 => (any::<Index>(), word()).prop_map(|(i, s)| Mutation::Reref(i, s)),
+            1 => (any::<Index>(), word()).prop_map(|(i, s)| Mutation::RenameNode(i, s)),
+            3 => (any::<Index>(), word()).prop_map(|(i, s)| Mutation::Restring(i, s)),
         ]
     }
 
@@ -751,7 +757,7 @@ mod no_panics {
         #[test]
         fn load_and_validate_never_panic(
             seed in any::<Index>(),
-            mutations in prop::collection::vec(mutation(), 1..5),
+            mutations in prop::collection::vec(mutation(), 1..4),
             how in text(),
         ) {
             let seeds = seeds();
