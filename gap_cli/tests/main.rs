@@ -1,1 +1,3 @@
-//! End-to-end tests of the gap binaries.
+//! End-to-end and repository-level tests of gap.
+
+mod architecture;
