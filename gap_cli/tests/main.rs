@@ -1,3 +1,4 @@
 //! End-to-end and repository-level tests of gap.
 
 mod architecture;
+mod run;
