@@ -38,7 +38,7 @@ use crate::script::{ScriptLimits, ScriptRuntime};
 use crate::stream::{StreamSlot, observation_period, spawn_observation_poller};
 use crate::trace::Trace;
 use crate::validate::{ValidationContext, successors, validate};
-use crate::workflow::{EndStatus, NodeDef, NodeKind, Scope, SubgraphDef, ToolCall, Workflow};
+use crate::workflow::{EndStatus, Input, NodeDef, NodeKind, Scope, SubgraphDef, ToolCall, Workflow};
 
 /// Knobs of the executor.
 #[derive(Clone, Debug)]
@@ -320,8 +320,12 @@ fn register_topology(wf: &Workflow, trace: &Trace) {
         }
     }
     for (prefix, scope) in &scopes {
+        let statics = static_targets(scope);
         for name in scope.nodes.keys() {
-            for target in successors(scope, name) {
+            // The order of `successors`: static edges, then conditional mapping targets.
+            let conditional =
+                scope.conditional_edges.get(name).into_iter().flat_map(|ce| ce.mapping.values().map(String::as_str));
+            for target in statics.get(name.as_str()).into_iter().flatten().copied().chain(conditional) {
                 if target != "END" {
                     trace.register_edge(&format!("{prefix}{name}"), &format!("{prefix}{target}"));
                 }
@@ -423,6 +427,7 @@ async fn scope_loop(
     streaming: &mut Vec<StreamingTask>,
 ) -> Result<ScopeEnd, ExecError> {
     let scope = run.scope(id);
+    let statics = static_targets(scope);
     let mut completed: HashSet<String> = HashSet::new();
     let mut spawned: HashSet<String> = HashSet::new();
     let mut terminal: Option<String> = None;
@@ -468,11 +473,11 @@ async fn scope_loop(
             };
             outputs.insert(name.clone(), value);
             completed.insert(name.clone());
-            for (_, target) in scope.edges.iter().filter(|(a, _)| *a == name) {
+            for &target in statics.get(name.as_str()).into_iter().flatten() {
                 if target == "END" {
                     terminal = Some(name.clone());
                 } else {
-                    queued.push(target.clone());
+                    queued.push(target.to_string());
                 }
             }
             match routed {
@@ -489,6 +494,16 @@ async fn scope_loop(
         frontier = dedup(queued.into_iter());
     }
     Ok(ScopeEnd::Terminal(terminal))
+}
+
+/// Static edge targets per source node, in edge order (one pass over the edges, so a scope's
+/// scheduling does not rescan every edge for every completed node).
+fn static_targets(scope: &Scope) -> HashMap<&str, Vec<&str>> {
+    let mut targets: HashMap<&str, Vec<&str>> = HashMap::new();
+    for (a, b) in &scope.edges {
+        targets.entry(a.as_str()).or_default().push(b.as_str());
+    }
+    targets
 }
 
 fn dedup(names: impl Iterator<Item = String>) -> Vec<String> {
@@ -689,7 +704,7 @@ fn visit_node(
     let visit = trace.node_started(&trace_id);
     // Inputs are resolved before the body is spawned, so bodies never borrow the scope.
     let resolving = {
-        let outputs = outputs.clone();
+        let outputs = referenced_outputs(&node, outputs);
         let inputs = node.inputs.clone();
         let trace = trace.clone();
         let trace_id = trace_id.clone();
@@ -755,6 +770,23 @@ fn visit_node(
             }
         }
     })
+}
+
+/// The scope outputs that `node`'s input refs read (by head), copied for its body. Copying the
+/// whole scope instead would make every visit cost O(scope size): quadratic over a long chain.
+fn referenced_outputs(node: &NodeDef, outputs: &ValueMap) -> ValueMap {
+    let mut copied = ValueMap::new();
+    if matches!(node.kind, NodeKind::Subgraph { .. } | NodeKind::Noop | NodeKind::End { .. }) {
+        return copied;
+    }
+    for r in node.inputs.values().flat_map(Input::refs) {
+        if !copied.contains_key(&r.head) {
+            if let Some((k, v)) = outputs.get_key_value(&r.head) {
+                copied.insert(k.clone(), v.clone());
+            }
+        }
+    }
+    copied
 }
 
 fn node_context(run: &Run, trace_id: &str, cancel: CancellationToken) -> ToolContext {

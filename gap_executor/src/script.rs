@@ -93,6 +93,20 @@ fn extend_deadline(by: Duration) {
     });
 }
 
+/// The engine every script compiles and runs with: no module imports, bounded operations, call
+/// depth, expression depth and data sizes. The validator compiles with the same limits.
+fn sandboxed_engine(limits: ScriptLimits) -> Engine {
+    let mut engine = Engine::new();
+    engine.set_module_resolver(rhai::module_resolvers::DummyModuleResolver::new());
+    engine.set_max_operations(limits.max_operations);
+    engine.set_max_call_levels(64);
+    engine.set_max_expr_depths(128, 64);
+    engine.set_max_string_size(16 << 20);
+    engine.set_max_array_size(4 << 20);
+    engine.set_max_map_size(1 << 20);
+    engine
+}
+
 /// Result of one script call.
 pub struct ScriptOutput {
     pub value: ValueMap,
@@ -102,14 +116,7 @@ pub struct ScriptOutput {
 
 impl ScriptRuntime {
     pub fn new(limits: ScriptLimits) -> Self {
-        let mut engine = Engine::new();
-        engine.set_module_resolver(rhai::module_resolvers::DummyModuleResolver::new());
-        engine.set_max_operations(limits.max_operations);
-        engine.set_max_call_levels(64);
-        engine.set_max_expr_depths(128, 64);
-        engine.set_max_string_size(16 << 20);
-        engine.set_max_array_size(4 << 20);
-        engine.set_max_map_size(1 << 20);
+        let mut engine = sandboxed_engine(limits);
         engine.on_progress(|_ops| {
             BUDGET.with(|b| {
                 let b = b.borrow();
@@ -247,11 +254,19 @@ fn map_eval_error(mut err: EvalAltResult, file: &str) -> ExecError {
 
 /// Validator hook (R1–R3): the script exists, compiles and defines `run(ctx, inputs)`.
 pub fn check_script(dir: &Path, script: &str, path: &str) -> Result<(), Issue> {
+    let relative = Path::new(script);
+    if relative.is_absolute() || relative.components().any(|c| matches!(c, std::path::Component::ParentDir)) {
+        return Err(Issue::error(
+            "R1",
+            path,
+            format!("script path '{script}' must be relative and stay inside the workflow directory"),
+        ));
+    }
     let file = dir.join(script);
     let text = std::fs::read_to_string(&file).map_err(|e| {
         Issue::error("R1", path, format!("script '{script}' cannot be read from {}: {e}", dir.display()))
     })?;
-    let engine = Engine::new_raw();
+    let engine = sandboxed_engine(ScriptLimits::default());
     let ast = engine.compile(&text).map_err(|e| {
         let line = e.position().line().map(|l| format!(":{l}")).unwrap_or_default();
         Issue::error("R2", path, format!("{script}{line}: {}", e.0))

@@ -607,7 +607,7 @@ impl Loader {
             }
         };
         if inner && matches!(kind, NodeKind::Subgraph { .. } | NodeKind::End { .. }) {
-            self.err("L8", &type_path, format!("a '{ty}' node cannot sit inside a subgraph (subgraphs do not nest; end nodes belong to the top level)"));
+            self.err("L8", &type_path, format!("{} '{ty}' node cannot sit inside a subgraph (subgraphs do not nest; end nodes belong to the top level)", if ty == "end" { "an" } else { "a" }));
         }
         let streaming = match obj.get("streaming") {
             None => false,

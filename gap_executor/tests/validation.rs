@@ -55,7 +55,12 @@ fn registry() -> ToolRegistry {
         ("robot.get_observation", none.clone()),
         (
             "robot.get_camera_pose",
-            json!({"type": "object", "properties": {"camera_name": {"type": "string"}}, "required": ["camera_name"], "additionalProperties": false}),
+            json!({
+                "type": "object",
+                "properties": {"camera_name": {"type": "string"}},
+                "required": ["camera_name"],
+                "additionalProperties": false
+            }),
         ),
         (
             "robot.get_ee_pose",
@@ -63,7 +68,11 @@ fn registry() -> ToolRegistry {
         ),
         (
             "robot.open_gripper",
-            json!({"type": "object", "properties": {"settle_steps": {"type": "integer"}}, "additionalProperties": false}),
+            json!({
+                "type": "object",
+                "properties": {"settle_steps": {"type": "integer"}},
+                "additionalProperties": false
+            }),
         ),
         ("robot.close_gripper", none.clone()),
         ("robot.go_home", none),
@@ -84,7 +93,12 @@ fn registry() -> ToolRegistry {
     for (name, schema) in robot {
         r.register(tool(name, schema), Provider::Connector("test-robot".into())).expect("register connector");
     }
-    let obb = json!({"type": "object", "properties": {"points": {"type": "array"}}, "required": ["points"], "additionalProperties": false});
+    let obb = json!({
+        "type": "object",
+        "properties": {"points": {"type": "array"}},
+        "required": ["points"],
+        "additionalProperties": false
+    });
     r.register(tool("geometry.filter_and_compute_obb", obb), Provider::Bundle("geometry".into()))
         .expect("register bundle");
     r
@@ -216,6 +230,7 @@ const CASES: &[(&str, &str, &str)] = &[
     ("T2_unregistered_tool.json", "T2", "subgraphs.work_sg.nodes.step.tool"),
     ("T2_unregistered_recovery_tool.json", "T2", "nodes.done.recovery.0.tool"),
     ("R1_missing_script.json", "R1", "subgraphs.work_sg.nodes.step.script"),
+    ("R1_escaping_path.json", "R1", "subgraphs.work_sg.nodes.step.script"),
     ("R2_syntax_error.json", "R2", "subgraphs.work_sg.nodes.step.script"),
     ("R3_no_run.json", "R3", "subgraphs.work_sg.nodes.step.script"),
     ("R3_run_wrong_arity.json", "R3", "subgraphs.work_sg.nodes.step.script"),
@@ -387,9 +402,9 @@ fn five_validator_problems_are_all_reported() {
     sg["inputs"] = json!({"target": "Pose6D"});
     sg["outputs"] = json!({"target": {"$ref": "step"}});
     // T1: a tool node missing a required parameter.
-    sg["nodes"]["ok2"] = json!({"type": "tool", "tool": "test.move", "inputs": {"speed": 1.0}});
-    sg["edges"].as_array_mut().expect("edges").push(json!(["step", "ok2"]));
-    sg["edges"].as_array_mut().expect("edges").push(json!(["ok2", "END"]));
+    sg["nodes"]["move"] = json!({"type": "tool", "tool": "test.move", "inputs": {"speed": 1.0}});
+    sg["edges"].as_array_mut().expect("edges").push(json!(["step", "move"]));
+    sg["edges"].as_array_mut().expect("edges").push(json!(["move", "END"]));
 
     let registry = registry();
     let issues = check_text(&wf.to_string(), false, &corpus(), context(&registry));
@@ -430,6 +445,46 @@ fn placeholders_filled_with_set_values_load() {
     let wf = load_text(&text, false, corpus(), &values).expect("filled placeholders load");
     let registry = registry();
     let issues = validate(&wf, context(&registry));
+    assert!(issues.0.is_empty(), "\n{issues}");
+}
+
+#[test]
+fn a_missing_file_or_an_empty_directory_is_l1() {
+    let empty = tempfile::tempdir().expect("tempdir");
+    for path in [empty.path().to_path_buf(), empty.path().join("nope.json")] {
+        let err = load_path(&path, &IndexMap::new()).expect_err("nothing to load");
+        assert_eq!(codes(err.0.iter()), BTreeSet::from(["L1"]), "{}: {err}", path.display());
+        line_form(&err.0[0]).expect("line form");
+    }
+}
+
+/// Known gap, reported and left to script.rs: `check_script` compiles with `Engine::new_raw()`
+/// and its default expression-depth limits, while the runtime engine allows `(128, 64)`. So R2
+/// rejects a script the runtime runs, and the executor then refuses the workflow.
+#[test]
+fn r2_accepts_every_script_the_runtime_compiles() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::create_dir(dir.path().join("scripts")).expect("mkdir");
+    let nested = format!("{}1{}", "(".repeat(20), ")".repeat(20));
+    let script = format!("fn run(ctx, inputs) {{\n    #{{ x: {nested} }}\n}}\n");
+    std::fs::write(dir.path().join("scripts/deep.rhai"), script).expect("write script");
+    // The runtime compiles and runs it ...
+    let rt = tokio::runtime::Runtime::new().expect("tokio runtime");
+    let scripts = gap_executor::script::ScriptRuntime::new(Default::default());
+    let ctx = gap_core::ToolContext::new("step", Arc::new(ToolRegistry::new()), gap_core::CancellationToken::new());
+    let out = scripts.run_blocking(
+        &dir.path().join("scripts/deep.rhai"),
+        "deep",
+        ctx,
+        Default::default(),
+        rt.handle().clone(),
+    );
+    assert!(out.is_ok(), "the runtime rejects it too: {:?}", out.err().map(|e| e.to_string()));
+    // ... so validation must accept it.
+    let mut wf = minimal();
+    wf["subgraphs"]["work_sg"]["nodes"]["step"] = json!({"type": "script", "script": "scripts/deep.rhai"});
+    let registry = registry();
+    let issues = check_text(&wf.to_string(), false, dir.path(), context(&registry));
     assert!(issues.0.is_empty(), "\n{issues}");
 }
 
