@@ -218,8 +218,15 @@ fn run_once(rt: &tokio::runtime::Runtime, exec: &Executor, shape: &Shape, kind: 
     };
     let trace = Arc::new(trace);
     let started = Instant::now();
-    let outcome = rt.block_on(exec.execute(shape.wf.clone(), shape.inputs.clone(), trace, CancellationToken::new()));
+    let outcome =
+        rt.block_on(exec.execute(shape.wf.clone(), shape.inputs.clone(), trace.clone(), CancellationToken::new()));
     let elapsed = started.elapsed();
+    if std::env::var("XEV").is_ok() {
+        let size = std::fs::metadata(trace_root.path().join("trace/dag_trace.json")).map(|m| m.len()).unwrap_or(0);
+        let t = Instant::now();
+        trace.flush();
+        println!("events {} dag_trace.json {} bytes, one flush {:?}", trace.events().len(), size, t.elapsed());
+    }
     if !outcome.success {
         panic!("{} run failed: {}", shape.name, outcome.error.map(|e| e.to_string()).unwrap_or_default());
     }

@@ -260,7 +260,11 @@ async fn execute(
     let ctrl_c = tokio::spawn(watch_ctrl_c(cancel.clone(), trace.clone()));
     let outcome = executor.execute(Arc::new(wf), inputs, trace.clone(), cancel).await;
     ctrl_c.abort();
-    report(args, &outcome, trace_dir.as_deref());
+    let task_check = match &args.sim {
+        Some(_) => check_task_success(&setup.registry).await,
+        None => None,
+    };
+    report(args, &outcome, trace_dir.as_deref(), task_check.as_ref());
     Ok(if outcome.success { 0 } else { 1 })
 }
 
@@ -279,6 +283,21 @@ async fn watch_ctrl_c(cancel: CancellationToken, trace: Arc<Trace>) {
     }
 }
 
+/// The simulator's own verdict on the task (`sim.check_success`), independent of the end node.
+async fn check_task_success(registry: &Arc<ToolRegistry>) -> Option<Value> {
+    if !registry.contains("sim.check_success") {
+        return None;
+    }
+    let ctx = gap_core::ToolContext::new("run_graph.check_success", registry.clone(), CancellationToken::new());
+    match registry.call(ctx, "sim.check_success", ValueMap::new()).await {
+        Ok(v) => Some(v),
+        Err(e) => {
+            eprintln!("warning: sim.check_success failed after the run: {e}");
+            None
+        }
+    }
+}
+
 fn status_word(outcome: &RunOutcome) -> &'static str {
     match (outcome.success, outcome.cancelled, &outcome.exit_status) {
         (true, _, _) => "success",
@@ -288,7 +307,7 @@ fn status_word(outcome: &RunOutcome) -> &'static str {
     }
 }
 
-fn report(args: &RunArgs, outcome: &RunOutcome, trace_dir: Option<&Path>) {
+fn report(args: &RunArgs, outcome: &RunOutcome, trace_dir: Option<&Path>, task_check: Option<&Value>) {
     let status = status_word(outcome);
     if let Some(e) = &outcome.error {
         eprintln!("error: {e}");
@@ -304,14 +323,20 @@ fn report(args: &RunArgs, outcome: &RunOutcome, trace_dir: Option<&Path>) {
                 "success": outcome.success,
                 "exit_status": outcome.exit_status.as_ref().map(|s| s.as_str()),
                 "end_node": outcome.end_node,
+                "failed_node": outcome.failed_node,
                 "error": outcome.error.as_ref().map(|e| e.to_string()),
                 "duration_s": outcome.duration.as_secs_f64(),
                 "trace_dir": trace,
                 "outputs": outputs,
                 "checkpoint_results": outcome.checkpoint_results,
+                "task_check": task_check.map(Value::to_json),
             })
         );
     } else {
+        if let Some(check) = task_check {
+            let done = check.get("task_completed").and_then(Value::as_bool).unwrap_or(false);
+            println!("task completed (sim.check_success): {done}");
+        }
         let end = outcome.end_node.as_ref().map(|e| format!(" at end node '{e}'")).unwrap_or_default();
         let trace = trace.map(|t| format!("; trace: {t}")).unwrap_or_else(|| "; no trace".into());
         println!("status: {status}{end} in {:.2} s{trace}", outcome.duration.as_secs_f64());

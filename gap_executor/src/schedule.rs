@@ -104,6 +104,9 @@ pub struct RunOutcome {
     pub checkpoint_results: Vec<CheckpointResult>,
     pub duration: Duration,
     pub cancelled: bool,
+    /// Where a failed run failed: the node of the error, or of the first node error before a
+    /// failure end node.
+    pub failed_node: Option<String>,
 }
 
 /// Runs workflows against a tool registry.
@@ -204,11 +207,11 @@ impl Executor {
             Ok(ScopeEnd::End(end)) => {
                 let (status, recovery) = match &wf.top.nodes[&end].kind {
                     NodeKind::End { status, recovery } => (status.clone(), recovery.clone()),
-                    _ => unreachable_end(),
+                    _ => (EndStatus::Failure, vec![]),
                 };
                 run_recovery(&run, &end, &recovery).await;
                 let error = match (&status, run.first_node_error()) {
-                    (EndStatus::Failure, Some(first)) => Some(ExecError::pipeline(format!(
+                    (EndStatus::Failure, Some((_, first))) => Some(ExecError::pipeline(format!(
                         "workflow ended at failure node '{end}' (first node error: {first})"
                     ))),
                     (EndStatus::Failure, None) => {
@@ -225,6 +228,7 @@ impl Executor {
                     checkpoint_results: vec![],
                     duration: Duration::ZERO,
                     cancelled: false,
+                    failed_node: None,
                 }
             }
             Ok(ScopeEnd::Terminal(t)) => {
@@ -245,7 +249,13 @@ impl Executor {
         if let Some(p) = poller {
             let _ = tokio::time::timeout(Duration::from_secs(2), p).await;
         }
+        let failed_node = match (&outcome.error, outcome.success) {
+            (_, true) => None,
+            (Some(ExecError::Node { node_id, .. }), _) => Some(node_id.clone()),
+            _ => run.first_node_error().map(|(node, _)| node),
+        };
         let outcome = RunOutcome {
+            failed_node,
             outputs: run.cross.lock().unwrap_or_else(|p| p.into_inner()).clone(),
             checkpoint_results: run.checkpoint_results.lock().unwrap_or_else(|p| p.into_inner()).clone(),
             duration: started.elapsed(),
@@ -262,10 +272,6 @@ impl Executor {
     }
 }
 
-fn unreachable_end() -> (EndStatus, Vec<ToolCall>) {
-    (EndStatus::Failure, vec![])
-}
-
 impl RunOutcome {
     fn failed(error: ExecError, started: Instant) -> Self {
         RunOutcome {
@@ -277,6 +283,7 @@ impl RunOutcome {
             checkpoint_results: vec![],
             duration: started.elapsed(),
             cancelled: false,
+            failed_node: None,
         }
     }
 }
@@ -345,18 +352,19 @@ struct Run {
     visits: Mutex<HashMap<String, u32>>,
     checkpoints: Checkpoints,
     checkpoint_results: Mutex<Vec<CheckpointResult>>,
-    first_node_error: Mutex<Option<String>>,
+    /// `(node id, message)` of the first node that failed (cancellations aside).
+    first_node_error: Mutex<Option<(String, String)>>,
 }
 
 impl Run {
-    fn first_node_error(&self) -> Option<String> {
+    fn first_node_error(&self) -> Option<(String, String)> {
         self.first_node_error.lock().unwrap_or_else(|p| p.into_inner()).clone()
     }
 
-    fn note_node_error(&self, e: &ExecError) {
+    fn note_node_error(&self, node_id: &str, e: &ExecError) {
         let mut slot = self.first_node_error.lock().unwrap_or_else(|p| p.into_inner());
         if slot.is_none() && !e.is_cancelled() {
-            *slot = Some(e.to_string());
+            *slot = Some((node_id.to_string(), e.to_string()));
         }
     }
 
@@ -763,7 +771,7 @@ fn visit_node(
                     e => e.at_node(&trace_id),
                 };
                 if !matches!(node.kind, NodeKind::Subgraph { .. }) {
-                    run.note_node_error(&e);
+                    run.note_node_error(&trace_id, &e);
                 }
                 trace.node_finished(&trace_id, Some(&e.to_string()));
                 Err(e)
