@@ -7,6 +7,9 @@ use clap::{CommandFactory, Parser, Subcommand};
 use gap_core::ToolRegistry;
 use gap_executor::cli::{self, AttachSim, RunArgs};
 
+#[cfg(feature = "sim")]
+mod sweep;
+
 /// Graph as Policy: LLM-written, inspectable task graphs for robots.
 #[derive(Parser)]
 #[command(name = "gap", version, about)]
@@ -19,6 +22,9 @@ struct Cli {
 enum Command {
     /// Runs a workflow (same flags as `run_graph`).
     Run(RunArgs),
+    /// Runs a workflow over many seeds of a simulator task family, in worker processes.
+    #[cfg(feature = "sim")]
+    Sweep(sweep::SweepArgs),
 }
 
 fn attach_sim() -> Option<AttachSim> {
@@ -44,6 +50,8 @@ fn main() -> ExitCode {
     };
     let code = match command {
         Command::Run(run) => runtime.block_on(cli::run(run, attach_sim(), ToolRegistry::new())),
+        #[cfg(feature = "sim")]
+        Command::Sweep(args) => runtime.block_on(sweep::run(args)),
     };
     ExitCode::from(code)
 }

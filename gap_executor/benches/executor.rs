@@ -29,9 +29,9 @@ use gap_executor::validate::{ValidationContext, validate};
 use gap_executor::{Executor, ExecutorOptions, RunOutcome, Workflow, workflow};
 use serde_json::json;
 
-static CHAIN_NODES: std::sync::LazyLock<usize> = std::sync::LazyLock::new(|| env_usize("XN_CHAIN", 1000));
+const CHAIN_NODES: usize = 1000;
 const FANOUT_COPIES: usize = 200;
-static LOOP_ITERATIONS: std::sync::LazyLock<i64> = std::sync::LazyLock::new(|| env_usize("XN_LOOP", 1000) as i64);
+const LOOP_ITERATIONS: i64 = 1000;
 
 fn registry() -> ToolRegistry {
     let mut r = ToolRegistry::new();
@@ -91,7 +91,7 @@ fn load(wf: serde_json::Value, scripts: &[(&str, &str)]) -> (Arc<Workflow>, temp
 }
 
 fn chain() -> Shape {
-    let names: Vec<String> = (0..(*CHAIN_NODES)).map(|i| format!("n{i:04}")).collect();
+    let names: Vec<String> = (0..CHAIN_NODES).map(|i| format!("n{i:04}")).collect();
     let mut nodes = serde_json::Map::new();
     for n in &names {
         nodes.insert(n.clone(), json!({"type": "tool", "tool": "bench.noop"}));
@@ -99,7 +99,7 @@ fn chain() -> Shape {
     nodes.insert("finished".into(), json!({"type": "noop"}));
     let mut edges = vec![json!(["START", names[0]])];
     edges.extend(names.windows(2).map(|w| json!([w[0], w[1]])));
-    edges.push(json!([names[(*CHAIN_NODES) - 1], "finished"]));
+    edges.push(json!([names[CHAIN_NODES - 1], "finished"]));
     edges.push(json!(["finished", "END"]));
     let wf = json!({
         "version": 3,
@@ -113,15 +113,7 @@ fn chain() -> Shape {
         }}
     });
     let (wf, dir) = load(wf, &[]);
-    Shape {
-        name: "chain",
-        unit: "node",
-        units: (*CHAIN_NODES),
-        wf,
-        inputs: ValueMap::new(),
-        check: |_| Ok(()),
-        _dir: dir,
-    }
+    Shape { name: "chain", unit: "node", units: CHAIN_NODES, wf, inputs: ValueMap::new(), check: |_| Ok(()), _dir: dir }
 }
 
 const FAN: &str = r#"
@@ -155,7 +147,7 @@ fn fanout() -> Shape {
         Some(Value::Int(n)) if *n == FANOUT_COPIES as i64 => Ok(()),
         other => Err(format!("collect saw {other:?}, expected {FANOUT_COPIES} results")),
     };
-    Shape { name: "fanout", unit: "Send copy", units: FANOUT_COPIES, wf, inputs: ValueMap::new(), check, _dir: dir }
+    Shape { name: "fanout", unit: "copy", units: FANOUT_COPIES, wf, inputs: ValueMap::new(), check, _dir: dir }
 }
 
 const INC: &str = "fn run(ctx, inputs) { #{ count: inputs.count + 1 } }";
@@ -186,12 +178,12 @@ fn looped() -> Shape {
     let (wf, dir) = load(wf, &[("inc.rhai", INC), ("loop.rhai", ROUTE)]);
     let mut inputs = ValueMap::new();
     inputs.insert("count".into(), 0.into());
-    inputs.insert("limit".into(), (*LOOP_ITERATIONS).into());
+    inputs.insert("limit".into(), LOOP_ITERATIONS.into());
     let check = |o: &RunOutcome| match o.outputs.get("step_sg").and_then(|m| m.get("count")) {
-        Some(Value::Int(n)) if *n == (*LOOP_ITERATIONS) => Ok(()),
-        other => Err(format!("loop ended with count {other:?}, expected {}", *LOOP_ITERATIONS)),
+        Some(Value::Int(n)) if *n == LOOP_ITERATIONS => Ok(()),
+        other => Err(format!("loop ended with count {other:?}, expected {LOOP_ITERATIONS}")),
     };
-    Shape { name: "loop", unit: "iteration", units: (*LOOP_ITERATIONS) as usize, wf, inputs, check, _dir: dir }
+    Shape { name: "loop", unit: "iteration", units: LOOP_ITERATIONS as usize, wf, inputs, check, _dir: dir }
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -218,15 +210,8 @@ fn run_once(rt: &tokio::runtime::Runtime, exec: &Executor, shape: &Shape, kind: 
     };
     let trace = Arc::new(trace);
     let started = Instant::now();
-    let outcome =
-        rt.block_on(exec.execute(shape.wf.clone(), shape.inputs.clone(), trace.clone(), CancellationToken::new()));
+    let outcome = rt.block_on(exec.execute(shape.wf.clone(), shape.inputs.clone(), trace, CancellationToken::new()));
     let elapsed = started.elapsed();
-    if std::env::var("XEV").is_ok() {
-        let size = std::fs::metadata(trace_root.path().join("trace/dag_trace.json")).map(|m| m.len()).unwrap_or(0);
-        let t = Instant::now();
-        trace.flush();
-        println!("events {} dag_trace.json {} bytes, one flush {:?}", trace.events().len(), size, t.elapsed());
-    }
     if !outcome.success {
         panic!("{} run failed: {}", shape.name, outcome.error.map(|e| e.to_string()).unwrap_or_default());
     }
@@ -256,8 +241,10 @@ struct Baseline {
     total_ms: f64,
 }
 
+/// `<repo>/.deps/venv/bin/python`, as `scripts/setup_python.sh` creates it.
 fn python() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../.deps/venv/bin/python")
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
+    manifest.parent().unwrap_or(manifest).join(".deps/venv/bin/python")
 }
 
 /// Runs the LangGraph baseline; `None` (with the reason printed) when it cannot run.
@@ -319,9 +306,7 @@ fn main() {
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().expect("tokio runtime");
     let registry = Arc::new(registry());
     let exec = Executor::new(registry.clone(), ExecutorOptions::default());
-    let only = std::env::var("XONLY").unwrap_or_default();
-    let shapes: Vec<Shape> =
-        [chain(), fanout(), looped()].into_iter().filter(|s| only.is_empty() || only.contains(s.name)).collect();
+    let shapes = [chain(), fanout(), looped()];
     println!(
         "gap executor overhead: {warmup} warm-up + {reps} timed runs per case, median; {} tokio worker threads",
         rt.metrics().num_workers()
@@ -330,24 +315,28 @@ fn main() {
     let mut gap = Vec::new();
     for shape in &shapes {
         let names: Vec<String> = shape.inputs.keys().cloned().collect();
-        let started = Instant::now();
-        let issues = validate(
-            &shape.wf,
-            ValidationContext { registry: Some(&registry), initial_inputs: &names, check_scripts: true },
+        // `execute` validates every run; time that part on its own too.
+        let cx = ValidationContext { registry: Some(&registry), initial_inputs: &names, check_scripts: true };
+        assert!(!validate(&shape.wf, cx).has_errors(), "{} does not validate", shape.name);
+        let validation = median(
+            (0..reps)
+                .map(|_| {
+                    let started = Instant::now();
+                    validate(&shape.wf, cx);
+                    started.elapsed()
+                })
+                .collect(),
         );
-        let validation = started.elapsed();
-        assert!(!issues.has_errors(), "{} does not validate", shape.name);
         let memory = measure(&rt, &exec, shape, TraceKind::InMemory, warmup, reps);
-        let disk = if std::env::var("XNODISK").is_ok() {
-            Duration::from_secs(1)
-        } else {
-            measure(&rt, &exec, shape, TraceKind::OnDisk, warmup, reps)
-        };
+        let disk = measure(&rt, &exec, shape, TraceKind::OnDisk, warmup, reps);
         println!(
-            "  {:<7} {:>5} {:<10} no trace {:>9.2} ms ({:>7.2} µs/{}) | trace on disk {:>9.2} ms ({:>7.2} µs/{}) | of which validation {:.2} ms",
+            "  {:<7} {:>5} {:<10} no trace {:>9.2} ms ({:>7.2} µs/{}) | trace on disk {:>9.2} ms ({:>7.2} µs/{}) | validate() alone {:.2} ms",
             shape.name,
             shape.units,
-            format!("{}s", shape.unit),
+            match shape.unit {
+                "copy" => "copies".to_string(),
+                u => format!("{u}s"),
+            },
             memory.as_secs_f64() * 1e3,
             us(memory, shape.units),
             shape.unit,
@@ -361,7 +350,7 @@ fn main() {
 
     println!();
     println!("running LangGraph baseline ({}) ...", python().display());
-    let baseline = if std::env::var("XNOPY").is_ok() { None } else { langgraph_baseline(warmup, reps) };
+    let baseline = langgraph_baseline(warmup, reps);
     if let Some(rows) = &baseline {
         for b in rows {
             println!("  {:<7} LangGraph {:>9.2} ms ({:>7.2} µs/unit)", b.shape, b.total_ms, b.per_node_us);
@@ -369,7 +358,9 @@ fn main() {
     }
 
     println!();
-    println!("per-unit executor overhead (µs; unit = chain node / Send copy / loop iteration)");
+    println!(
+        "per-unit executor overhead in µs (unit = chain node / Send copy / loop iteration; gap includes validation)"
+    );
     println!(
         "| {:<7} | {:>5} | {:>13} | {:>15} | {:>13} | {:>18} | {:>17} |",
         "shape", "units", "gap no trace", "gap trace disk", "LangGraph", "LG/gap (no trace)", "LG/gap (trace)"

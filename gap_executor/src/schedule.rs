@@ -788,10 +788,11 @@ fn referenced_outputs(node: &NodeDef, outputs: &ValueMap) -> ValueMap {
         return copied;
     }
     for r in node.inputs.values().flat_map(Input::refs) {
-        if !copied.contains_key(&r.head) {
-            if let Some((k, v)) = outputs.get_key_value(&r.head) {
-                copied.insert(k.clone(), v.clone());
-            }
+        if copied.contains_key(&r.head) {
+            continue;
+        }
+        if let Some((k, v)) = outputs.get_key_value(&r.head) {
+            copied.insert(k.clone(), v.clone());
         }
     }
     copied

@@ -16,8 +16,9 @@
 //! ```
 //!
 //! `node_data/` is written as each node finishes and `events.jsonl` line by line; `dag_trace.json`
-//! is rewritten atomically at most every [`FLUSH_INTERVAL`] and at the end, so a run that fails,
-//! is cancelled or is killed leaves a readable trace.
+//! is rewritten atomically at most every [`FLUSH_INTERVAL`] (or [`FLUSH_COST_FACTOR`] times as long
+//! as the previous rewrite took, whichever is longer) and at the end, so a run that fails, is
+//! cancelled or is killed leaves a readable trace.
 
 use std::fs;
 use std::io::Write;
@@ -33,8 +34,12 @@ use crate::workflow::Workflow;
 
 /// Version of the trace layout written by this crate.
 pub const TRACE_FORMAT_VERSION: u32 = 1;
-/// Longest time `dag_trace.json` lags behind `events.jsonl`.
+/// Shortest time between two periodic rewrites of `dag_trace.json`.
 pub const FLUSH_INTERVAL: Duration = Duration::from_millis(250);
+/// A periodic rewrite also waits this many times as long as the previous one took. Every rewrite
+/// serialises all events so far, so with a fixed interval a long run would spend ever more of its
+/// time (and, once one rewrite outlasts the interval, one rewrite per node) holding the trace lock.
+pub const FLUSH_COST_FACTOR: u32 = 4;
 /// Arrays with this many elements or more are summarised in JSON.
 pub const SUMMARY_MIN_ELEMENTS: usize = 100;
 
@@ -95,6 +100,8 @@ struct State {
     status: String,
     error: Option<String>,
     last_flush: Instant,
+    /// How long the last `dag_trace.json` rewrite took.
+    flush_cost: Duration,
     stream_seq: u64,
     events_file: Option<fs::File>,
 }
@@ -153,6 +160,7 @@ impl Trace {
                 status: "running".into(),
                 error: None,
                 last_flush: Instant::now(),
+                flush_cost: Duration::ZERO,
                 stream_seq: 0,
                 events_file: None,
             }),
@@ -403,29 +411,32 @@ impl Trace {
     }
 
     fn maybe_flush(&self, s: &mut State) {
-        if s.last_flush.elapsed() >= FLUSH_INTERVAL {
+        if s.last_flush.elapsed() >= FLUSH_INTERVAL.max(s.flush_cost * FLUSH_COST_FACTOR) {
             self.flush_locked(s);
         }
     }
 
     fn flush_locked(&self, s: &mut State) {
-        s.last_flush = Instant::now();
+        let started = Instant::now();
+        s.last_flush = started;
         let Some(dir) = &self.dir else { return };
-        let doc = json!({
-            "format_version": TRACE_FORMAT_VERSION,
-            "workflow": self.header,
-            "status": s.status,
-            "error": s.error,
-            "nodes": s.nodes.values().collect::<Vec<_>>(),
-            "edges": s.edges,
-            "events": s.events,
-        });
+        // Serialised straight from the state (building a `json!` tree first would copy every event).
+        let doc = DagTrace {
+            format_version: TRACE_FORMAT_VERSION,
+            workflow: &self.header,
+            status: &s.status,
+            error: &s.error,
+            nodes: s.nodes.values().collect(),
+            edges: &s.edges,
+            events: &s.events,
+        };
         if let Err(e) = write_json(&dir.join("dag_trace.json"), &doc) {
             tracing::warn!("could not write dag_trace.json: {e}");
         }
         if let Some(f) = s.events_file.as_mut() {
             let _ = f.flush();
         }
+        s.flush_cost = started.elapsed();
     }
 
     /// The current status of a node (`pending`, `running`, `ok`, `error`, `skipped`).
@@ -470,7 +481,19 @@ impl CallRecorder for Trace {
     }
 }
 
-fn write_json(path: &Path, value: &J) -> std::io::Result<()> {
+/// The document of `dag_trace.json` (keys in this order).
+#[derive(serde::Serialize)]
+struct DagTrace<'a> {
+    format_version: u32,
+    workflow: &'a J,
+    status: &'a str,
+    error: &'a Option<String>,
+    nodes: Vec<&'a NodeRecord>,
+    edges: &'a [EdgeRecord],
+    events: &'a [Event],
+}
+
+fn write_json(path: &Path, value: &impl serde::Serialize) -> std::io::Result<()> {
     let tmp = path.with_extension("json.tmp");
     fs::write(&tmp, serde_json::to_vec_pretty(value)?)?;
     fs::rename(tmp, path)
