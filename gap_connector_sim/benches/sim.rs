@@ -43,26 +43,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for _ in 0..frames {
             sim.render(cam, RenderRequest::default())?;
         }
-        println!(
-            "render {cam} 224x224 RGB+depth: {:.1} fps",
-            frames as f64 / t.elapsed().as_secs_f64()
-        );
+        println!("render {cam} 224x224 RGB+depth: {:.1} fps", frames as f64 / t.elapsed().as_secs_f64());
         let t = Instant::now();
         let seg_frames = 10;
         for _ in 0..seg_frames {
-            sim.render(
-                cam,
-                RenderRequest {
-                    rgb: false,
-                    depth: false,
-                    segmentation: true,
-                },
-            )?;
+            sim.render(cam, RenderRequest { rgb: false, depth: false, segmentation: true })?;
         }
-        println!(
-            "segmentation {cam} 224x224 (ray cast): {:.1} fps",
-            seg_frames as f64 / t.elapsed().as_secs_f64()
-        );
+        println!("segmentation {cam} 224x224 (ray cast): {:.1} fps", seg_frames as f64 / t.elapsed().as_secs_f64());
     }
 
     let mut ok = 0;

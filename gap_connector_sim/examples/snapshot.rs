@@ -13,11 +13,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seed: u64 = args.get(3).map_or(Ok(0), |s| s.parse())?;
     let out = PathBuf::from(args.get(4).map_or("outputs/snapshot", String::as_str));
     std::fs::create_dir_all(&out)?;
-    let mut sim = Sim::new(SimConfig {
-        width: 448,
-        height: 448,
-        ..SimConfig::default()
-    })?;
+    let mut sim = Sim::new(SimConfig { width: 448, height: 448, ..SimConfig::default() })?;
     let task = sim.reset(family, task_id, seed)?.clone();
     println!("{}", task.instruction);
     for cam in sim.camera_names() {

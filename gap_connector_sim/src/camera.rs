@@ -33,11 +33,7 @@ pub struct RenderRequest {
 
 impl Default for RenderRequest {
     fn default() -> Self {
-        Self {
-            rgb: true,
-            depth: true,
-            segmentation: false,
-        }
+        Self { rgb: true, depth: true, segmentation: false }
     }
 }
 
@@ -83,23 +79,19 @@ impl Sim {
     }
 
     fn camera_id(&self, name: &str) -> Result<usize> {
-        CAMERAS
-            .iter()
-            .position(|c| *c == name)
-            .map(|i| self.ids.cameras[i])
-            .ok_or_else(|| SimError::UnknownCamera {
-                name: name.to_string(),
-                known: CAMERAS.iter().map(|s| s.to_string()).collect(),
-            })
+        CAMERAS.iter().position(|c| *c == name).map(|i| self.ids.cameras[i]).ok_or_else(|| SimError::UnknownCamera {
+            name: name.to_string(),
+            known: CAMERAS.iter().map(|s| s.to_string()).collect(),
+        })
     }
 
     fn optical_pose(&self, cam: usize) -> Isometry3<f64> {
         let p = self.data.cam_xpos()[cam];
         let r_mj = mat_to_quat(&self.data.cam_xmat()[cam]);
         // MuJoCo camera: x right, y up, looks along -z. OpenCV: x right, y down, z forward.
-        let flip = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
-            Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0),
-        ));
+        let flip = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(Matrix3::new(
+            1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0,
+        )));
         Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), r_mj * flip)
     }
 
@@ -119,11 +111,7 @@ impl Sim {
         let fovy = self.model.cam_fovy()[cam].to_radians();
         let (w, h) = (self.config.width as f64, self.config.height as f64);
         let f = (h / 2.0) / (fovy / 2.0).tan();
-        [
-            [f, 0.0, (w - 1.0) / 2.0],
-            [0.0, f, (h - 1.0) / 2.0],
-            [0.0, 0.0, 1.0],
-        ]
+        [[f, 0.0, (w - 1.0) / 2.0], [0.0, f, (h - 1.0) / 2.0], [0.0, 0.0, 1.0]]
     }
 
     fn ensure_renderer(&mut self) -> Result<()> {
@@ -152,8 +140,7 @@ impl Sim {
                 return Err(SimError::Render("no renderer".into()));
             };
             r.set_camera(MjvCamera::new_fixed(cam));
-            r.sync_data(&mut self.data)
-                .map_err(|e| SimError::Render(e.to_string()))?;
+            r.sync_data(&mut self.data).map_err(|e| SimError::Render(e.to_string()))?;
             r.render().map_err(|e| SimError::Render(e.to_string()))?;
             if req.rgb {
                 rgb = r.rgb_flat().map(<[u8]>::to_vec).unwrap_or_default();
@@ -162,11 +149,7 @@ impl Sim {
                 depth = r.depth_flat().map(<[f32]>::to_vec).unwrap_or_default();
             }
         }
-        let segmentation = if req.segmentation {
-            self.segmentation(cam)
-        } else {
-            Vec::new()
-        };
+        let segmentation = if req.segmentation { self.segmentation(cam) } else { Vec::new() };
         Ok(CameraFrame {
             name: name.to_string(),
             width: w,
@@ -187,24 +170,15 @@ impl Sim {
         let mut dirs = Vec::with_capacity(w * h);
         for v in 0..h {
             for u in 0..w {
-                let d = Vector3::new(
-                    (u as f64 - k[0][2]) / k[0][0],
-                    (v as f64 - k[1][2]) / k[1][1],
-                    1.0,
-                );
+                let d = Vector3::new((u as f64 - k[0][2]) / k[0][0], (v as f64 - k[1][2]) / k[1][1], 1.0);
                 let dw = pose.rotation * d.normalize();
                 dirs.push([dw.x, dw.y, dw.z]);
             }
         }
         let p = pose.translation.vector;
-        let (geoms, _dist) =
-            self.data
-                .multi_ray(&[p.x, p.y, p.z], &dirs, None, true, None, 100.0, None);
+        let (geoms, _dist) = self.data.multi_ray(&[p.x, p.y, p.z], &dirs, None, true, None, 100.0, None);
         let geom_body = self.model.geom_bodyid();
-        geoms
-            .into_iter()
-            .map(|g| g.map_or(-1, |g| geom_body[g]))
-            .collect()
+        geoms.into_iter().map(|g| g.map_or(-1, |g| geom_body[g])).collect()
     }
 
     /// Starts/stops buffering one agentview RGB frame per control step; `clear` drops the buffer.
@@ -221,11 +195,7 @@ impl Sim {
     }
 
     pub(crate) fn capture_video_frame(&mut self) {
-        let req = RenderRequest {
-            rgb: true,
-            depth: false,
-            segmentation: false,
-        };
+        let req = RenderRequest { rgb: true, depth: false, segmentation: false };
         if let Ok(f) = self.render(CAMERAS[0], req) {
             self.video_frames.push(f.rgb);
         }
@@ -239,16 +209,9 @@ impl Sim {
         let n = self.video_frames.len();
         let fps = if fps == 0 { 20 } else { fps };
         let report = if n == 0 {
-            VideoReport {
-                success: true,
-                file_path: path.to_path_buf(),
-                num_frames: 0,
-                error: None,
-            }
+            VideoReport { success: true, file_path: path.to_path_buf(), num_frames: 0, error: None }
         } else {
-            let is_mp4 = path
-                .extension()
-                .is_some_and(|e| e.eq_ignore_ascii_case("mp4"));
+            let is_mp4 = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("mp4"));
             let res = if is_mp4 && ffmpeg_available() {
                 self.write_mp4(path, fps).map(|_| path.to_path_buf())
             } else {
@@ -256,12 +219,7 @@ impl Sim {
                 self.write_gif(&gif_path, fps).map(|_| gif_path)
             };
             match res {
-                Ok(p) => VideoReport {
-                    success: true,
-                    file_path: p,
-                    num_frames: n,
-                    error: None,
-                },
+                Ok(p) => VideoReport { success: true, file_path: p, num_frames: n, error: None },
                 Err(e) => VideoReport {
                     success: false,
                     file_path: path.to_path_buf(),
@@ -277,25 +235,20 @@ impl Sim {
     }
 
     fn write_gif(&self, path: &Path, fps: u32) -> Result<()> {
-        let io = |source| SimError::Io {
-            path: path.display().to_string(),
-            source,
-        };
+        let io = |source| SimError::Io { path: path.display().to_string(), source };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(io)?;
         }
         let file = std::fs::File::create(path).map_err(io)?;
         let (w, h) = (self.config.width as u16, self.config.height as u16);
-        let mut enc = gif::Encoder::new(std::io::BufWriter::new(file), w, h, &[])
-            .map_err(|e| SimError::Encode(e.to_string()))?;
-        enc.set_repeat(gif::Repeat::Infinite)
-            .map_err(|e| SimError::Encode(e.to_string()))?;
+        let mut enc =
+            gif::Encoder::new(std::io::BufWriter::new(file), w, h, &[]).map_err(|e| SimError::Encode(e.to_string()))?;
+        enc.set_repeat(gif::Repeat::Infinite).map_err(|e| SimError::Encode(e.to_string()))?;
         let delay = (100.0 / f64::from(fps)).round().max(1.0) as u16;
         for rgb in &self.video_frames {
             let mut frame = gif::Frame::from_rgb_speed(w, h, rgb, 20);
             frame.delay = delay;
-            enc.write_frame(&frame)
-                .map_err(|e| SimError::Encode(e.to_string()))?;
+            enc.write_frame(&frame).map_err(|e| SimError::Encode(e.to_string()))?;
         }
         Ok(())
     }
@@ -303,44 +256,20 @@ impl Sim {
     fn write_mp4(&self, path: &Path, fps: u32) -> Result<()> {
         let size = format!("{}x{}", self.config.width, self.config.height);
         let mut child = Command::new("ffmpeg")
-            .args([
-                "-y",
-                "-loglevel",
-                "error",
-                "-f",
-                "rawvideo",
-                "-pix_fmt",
-                "rgb24",
-                "-s",
-                &size,
-                "-r",
-            ])
+            .args(["-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", &size, "-r"])
             .arg(fps.to_string())
             .args(["-i", "-", "-c:v", "libx264", "-pix_fmt", "yuv420p"])
             .arg(path)
             .stdin(Stdio::piped())
             .spawn()
-            .map_err(|source| SimError::Io {
-                path: "ffmpeg".into(),
-                source,
-            })?;
+            .map_err(|source| SimError::Io { path: "ffmpeg".into(), source })?;
         if let Some(mut stdin) = child.stdin.take() {
             for f in &self.video_frames {
-                stdin.write_all(f).map_err(|source| SimError::Io {
-                    path: "ffmpeg stdin".into(),
-                    source,
-                })?;
+                stdin.write_all(f).map_err(|source| SimError::Io { path: "ffmpeg stdin".into(), source })?;
             }
         }
-        let status = child.wait().map_err(|source| SimError::Io {
-            path: "ffmpeg".into(),
-            source,
-        })?;
-        if status.success() {
-            Ok(())
-        } else {
-            Err(SimError::Encode(format!("ffmpeg exited with {status}")))
-        }
+        let status = child.wait().map_err(|source| SimError::Io { path: "ffmpeg".into(), source })?;
+        if status.success() { Ok(()) } else { Err(SimError::Encode(format!("ffmpeg exited with {status}"))) }
     }
 }
 
@@ -355,18 +284,12 @@ fn ffmpeg_available() -> bool {
 
 /// Writes an RGB image as PNG (debug helper).
 pub fn write_png(path: &Path, width: usize, height: usize, rgb: &[u8]) -> Result<()> {
-    let io = |source| SimError::Io {
-        path: path.display().to_string(),
-        source,
-    };
+    let io = |source| SimError::Io { path: path.display().to_string(), source };
     let file = std::fs::File::create(path).map_err(io)?;
     let mut enc = png::Encoder::new(std::io::BufWriter::new(file), width as u32, height as u32);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
-    let mut wr = enc
-        .write_header()
-        .map_err(|e| SimError::Encode(e.to_string()))?;
-    wr.write_image_data(rgb)
-        .map_err(|e| SimError::Encode(e.to_string()))?;
+    let mut wr = enc.write_header().map_err(|e| SimError::Encode(e.to_string()))?;
+    wr.write_image_data(rgb).map_err(|e| SimError::Encode(e.to_string()))?;
     Ok(())
 }

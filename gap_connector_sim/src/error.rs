@@ -59,9 +59,7 @@ pub enum SimError {
     #[error("MuJoCo model error: {0}")]
     Model(String),
     /// Offscreen rendering failed (EGL missing, context creation failed...).
-    #[error(
-        "rendering failed: {0}; offscreen rendering needs Mesa EGL (scripts/setup_mujoco.sh installs it)"
-    )]
+    #[error("rendering failed: {0}; offscreen rendering needs Mesa EGL (scripts/setup_mujoco.sh installs it)")]
     Render(String),
     /// No task was loaded yet; call `reset` first.
     #[error("no task loaded; call Sim::reset first")]
@@ -78,6 +76,23 @@ pub enum SimError {
     /// Encoding a video or image failed.
     #[error("encoding failed: {0}")]
     Encode(String),
+    /// A motion stopped early because its interrupt check fired (the caller cancelled).
+    #[error("motion interrupted after {control_steps} control steps")]
+    Interrupted {
+        /// Control steps run before the interrupt.
+        control_steps: usize,
+    },
+    /// A connector spec such as `tabletop/pick_place/3:7` could not be parsed.
+    #[error("invalid sim spec `{spec}`: {reason}; expected FAMILY[/TASK][:SEED], e.g. tabletop/pick_place/3:7")]
+    InvalidSpec {
+        /// The text given.
+        spec: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The simulator thread of a connector is gone (it panicked or was shut down).
+    #[error("the simulator thread has stopped: {0}")]
+    Stopped(String),
 }
 
 /// Result alias for the crate.

@@ -130,10 +130,7 @@ type JointAxes = [(Vector3<f64>, Vector3<f64>); ARM_DOF];
 fn origin_of(pose: &urdf_rs::Pose) -> Isometry3<f64> {
     let [x, y, z] = *pose.xyz;
     let [r, p, yw] = *pose.rpy;
-    Isometry3::from_parts(
-        Translation3::new(x, y, z),
-        UnitQuaternion::from_euler_angles(r, p, yw),
-    )
+    Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(r, p, yw))
 }
 
 impl ArmKinematics {
@@ -148,16 +145,11 @@ impl ArmKinematics {
         let mut joints = Vec::new();
         for j in &robot.joints {
             let kind = match j.joint_type {
-                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
-                    JointKind::Revolute
-                }
+                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => JointKind::Revolute,
                 urdf_rs::JointType::Prismatic => JointKind::Prismatic,
                 urdf_rs::JointType::Fixed => JointKind::Fixed,
                 _ => {
-                    return Err(SimError::Urdf(format!(
-                        "joint {} has an unsupported type",
-                        j.name
-                    )));
+                    return Err(SimError::Urdf(format!("joint {} has an unsupported type", j.name)));
                 }
             };
             let axis = Vector3::from(*j.axis.xyz);
@@ -166,11 +158,7 @@ impl ArmKinematics {
                 parent: j.parent.link.clone(),
                 child: j.child.link.clone(),
                 origin: origin_of(&j.origin),
-                axis: if kind == JointKind::Fixed {
-                    Vector3::zeros()
-                } else {
-                    axis.normalize()
-                },
+                axis: if kind == JointKind::Fixed { Vector3::zeros() } else { axis.normalize() },
                 kind,
                 lower: j.limit.lower,
                 upper: j.limit.upper,
@@ -180,44 +168,29 @@ impl ArmKinematics {
         let mut chain = Vec::new();
         let mut link = hand.to_string();
         while link != base {
-            let idx = joints.iter().position(|j| j.child == link).ok_or_else(|| {
-                SimError::Urdf(format!("no joint leads to link {link} (from {base})"))
-            })?;
+            let idx = joints
+                .iter()
+                .position(|j| j.child == link)
+                .ok_or_else(|| SimError::Urdf(format!("no joint leads to link {link} (from {base})")))?;
             chain.push(idx);
             link = joints[idx].parent.clone();
         }
         chain.reverse();
-        let revolute: Vec<usize> = chain
-            .iter()
-            .copied()
-            .filter(|&i| joints[i].kind == JointKind::Revolute)
-            .collect();
+        let revolute: Vec<usize> = chain.iter().copied().filter(|&i| joints[i].kind == JointKind::Revolute).collect();
         let arm: [usize; ARM_DOF] = revolute.clone().try_into().map_err(|_| {
-            SimError::Urdf(format!(
-                "chain {base} → {hand} has {} revolute joints, expected 7",
-                revolute.len()
-            ))
+            SimError::Urdf(format!("chain {base} → {hand} has {} revolute joints, expected 7", revolute.len()))
         })?;
         let hand_to_tcp = joints
             .iter()
             .find(|j| j.parent == hand && j.child == tcp)
             .map(|j| j.origin)
             .ok_or_else(|| SimError::Urdf(format!("no fixed joint {hand} → {tcp}")))?;
-        Ok(Self {
-            joints,
-            chain,
-            arm,
-            hand_to_tcp,
-            home: PANDA_HOME,
-        })
+        Ok(Self { joints, chain, arm, hand_to_tcp, home: PANDA_HOME })
     }
 
     /// Names of the 7 arm joints, in order.
     pub fn arm_joint_names(&self) -> Vec<String> {
-        self.arm
-            .iter()
-            .map(|&i| self.joints[i].name.clone())
-            .collect()
+        self.arm.iter().map(|&i| self.joints[i].name.clone()).collect()
     }
 
     /// Lower and upper limits of the arm joints.
@@ -310,8 +283,7 @@ impl ArmKinematics {
             let ok = sol.position_error_m <= opts.position_tolerance_m
                 && sol.rotation_error_rad <= opts.rotation_tolerance_rad;
             let better = best.as_ref().is_none_or(|b| {
-                sol.position_error_m + 0.1 * sol.rotation_error_rad
-                    < b.position_error_m + 0.1 * b.rotation_error_rad
+                sol.position_error_m + 0.1 * sol.rotation_error_rad < b.position_error_m + 0.1 * b.rotation_error_rad
             });
             if better {
                 best = Some(sol);
@@ -378,11 +350,7 @@ impl ArmKinematics {
             err.fixed_rows_mut::<3>(0).copy_from(&(dp * scale_p));
             err.fixed_rows_mut::<3>(3).copy_from(&(dr * scale_r));
             // Less damping close to the goal, so the last millimetre converges quickly.
-            let lam2 = if pe < 1e-2 && re < 1e-1 {
-                lambda2 * 0.01
-            } else {
-                lambda2
-            };
+            let lam2 = if pe < 1e-2 && re < 1e-1 { lambda2 * 0.01 } else { lambda2 };
             let jjt: Matrix6<f64> = jac * jac.transpose() + Matrix6::identity() * lam2;
             let Some(inv) = jjt.try_inverse() else { break };
             let jpinv = jac.transpose() * inv;
@@ -401,22 +369,12 @@ impl ArmKinematics {
                 q[k] = (q[k] + dq[k]).clamp(lo[k], hi[k]);
             }
         }
-        IkSolution {
-            joints: q,
-            position_error_m: pe,
-            rotation_error_rad: re,
-            iterations: iters,
-        }
+        IkSolution { joints: q, position_error_m: pe, rotation_error_rad: re, iterations: iters }
     }
 }
 
 fn unreachable_solution(seed: &ArmJoints) -> IkSolution {
-    IkSolution {
-        joints: *seed,
-        position_error_m: f64::INFINITY,
-        rotation_error_rad: f64::INFINITY,
-        iterations: 0,
-    }
+    IkSolution { joints: *seed, position_error_m: f64::INFINITY, rotation_error_rad: f64::INFINITY, iterations: 0 }
 }
 
 #[cfg(test)]
@@ -465,24 +423,13 @@ mod tests {
                 q[i] = rng.random_range(lo[i] * 0.8..hi[i] * 0.8);
             }
             let target = k.fk_hand(&q);
-            let sol = k
-                .solve_ik(
-                    &target,
-                    &Isometry3::identity(),
-                    &PANDA_HOME,
-                    &IkOptions::default(),
-                )
-                .expect("reachable");
+            let sol =
+                k.solve_ik(&target, &Isometry3::identity(), &PANDA_HOME, &IkOptions::default()).expect("reachable");
             let got = k.fk_hand(&sol.joints);
             assert!((got.translation.vector - target.translation.vector).norm() < 2e-4);
         }
         let far = Isometry3::translation(2.0, 0.0, 0.5);
-        let err = k.solve_ik(
-            &far,
-            &Isometry3::identity(),
-            &PANDA_HOME,
-            &IkOptions::default(),
-        );
+        let err = k.solve_ik(&far, &Isometry3::identity(), &PANDA_HOME, &IkOptions::default());
         assert!(matches!(err, Err(SimError::Unreachable { .. })));
     }
 }

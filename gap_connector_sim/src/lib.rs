@@ -16,30 +16,40 @@
 //! - ground truth: [`Sim::world_snapshot`] (bodies, AABBs, contacts, basket cavity) and
 //!   [`Sim::check_success`]; video via [`Sim::enable_video`] / [`Sim::save_video`].
 //!
-//! How it fits: this crate is a plain library with no gap dependency. A thin layer registers
-//! its operations as the reserved `robot.*` / `sim.*` tools in gap_core's `ToolRegistry`; the
-//! executor never depends on it. [`kinematics`] is usable on its own (URDF FK/IK with nalgebra).
+//! How it fits: [`SimConnector`] runs a [`Sim`] on its own thread and registers its operations
+//! as the reserved `robot.*` / `sim.*` tools of gap_core's `ToolRegistry` ([`connector`],
+//! [`tools`]), plus the camera-based `perception.locate_object` ([`perception`]); its
+//! [`SimConnector::world_source`] feeds checkpoints ([`world_view`]). The executor never depends
+//! on this crate. [`kinematics`] is usable on its own (URDF FK/IK with nalgebra).
 //!
 //! Conventions: SI units, radians, world frame = robot base frame (z up, table top at z = 0),
 //! quaternions **wxyz**, camera poses camera-to-world in the OpenCV optical convention.
 //! Needs libmujoco 3.17.0 from `scripts/setup_mujoco.sh`.
 #![deny(missing_docs)]
 
+mod attach;
 pub mod camera;
+pub mod connector;
 pub mod control;
 pub mod error;
 pub mod kinematics;
+pub mod perception;
 pub mod pose;
 pub mod scene;
 pub mod sim;
 pub mod task;
+pub mod tools;
+mod values;
 pub mod world;
+pub mod world_view;
 
+pub use attach::attach;
 pub use camera::{CameraFrame, RenderRequest, VideoReport};
+pub use connector::{SimConnector, SimSpec, TaskInfo};
 pub use control::{MotionOutcome, StepOutcome};
 pub use error::{Result, SimError};
 pub use kinematics::{ArmJoints, ArmKinematics, IkOptions, IkSolution};
 pub use pose::Pose;
-pub use sim::{JointState, Sim, SimConfig};
+pub use sim::{Interrupt, JointState, Sim, SimConfig};
 pub use task::{TaskFamily, TaskSpec};
 pub use world::{Aabb, BodyState, Contact, Region, RobotState, SuccessReport, WorldSnapshot};

@@ -15,17 +15,11 @@ pub struct Pose {
 
 impl Pose {
     /// Identity transform.
-    pub const IDENTITY: Pose = Pose {
-        position: [0.0; 3],
-        rotation_wxyz: [1.0, 0.0, 0.0, 0.0],
-    };
+    pub const IDENTITY: Pose = Pose { position: [0.0; 3], rotation_wxyz: [1.0, 0.0, 0.0, 0.0] };
 
     /// Build from position and wxyz quaternion.
     pub fn new(position: [f64; 3], rotation_wxyz: [f64; 4]) -> Self {
-        Self {
-            position,
-            rotation_wxyz,
-        }
+        Self { position, rotation_wxyz }
     }
 
     /// Converts to an isometry, normalising the quaternion; NaN or zero quaternions are rejected.
@@ -49,10 +43,7 @@ impl Pose {
     pub fn from_isometry(iso: &Isometry3<f64>) -> Self {
         let q = iso.rotation.quaternion();
         let t = iso.translation.vector;
-        Self {
-            position: [t.x, t.y, t.z],
-            rotation_wxyz: [q.w, q.i, q.j, q.k],
-        }
+        Self { position: [t.x, t.y, t.z], rotation_wxyz: [q.w, q.i, q.j, q.k] }
     }
 
     /// Position as a nalgebra vector.
@@ -63,9 +54,6 @@ impl Pose {
 
 /// Rotation error between two orientations, as the axis-angle vector of `target * current⁻¹`
 /// (world frame), in radians.
-pub(crate) fn rotation_error(
-    target: &UnitQuaternion<f64>,
-    current: &UnitQuaternion<f64>,
-) -> Vector3<f64> {
+pub(crate) fn rotation_error(target: &UnitQuaternion<f64>, current: &UnitQuaternion<f64>) -> Vector3<f64> {
     (target * current.inverse()).scaled_axis()
 }

@@ -29,10 +29,7 @@ impl Shape {
     pub fn half_extents(&self) -> [f64; 3] {
         match *self {
             Shape::Box { half } => half,
-            Shape::Cylinder {
-                radius,
-                half_height,
-            } => [radius, radius, half_height],
+            Shape::Cylinder { radius, half_height } => [radius, radius, half_height],
         }
     }
 
@@ -62,85 +59,61 @@ pub struct ObjectSpec {
 pub const OBJECTS: [ObjectSpec; 10] = [
     ObjectSpec {
         name: "alphabet_soup",
-        shape: Shape::Cylinder {
-            radius: 0.033,
-            half_height: 0.05,
-        },
+        shape: Shape::Cylinder { radius: 0.033, half_height: 0.05 },
         rgba: [0.85, 0.15, 0.12, 1.0],
         mass_kg: 0.30,
     },
     ObjectSpec {
         name: "cream_cheese",
-        shape: Shape::Box {
-            half: [0.045, 0.028, 0.022],
-        },
+        shape: Shape::Box { half: [0.045, 0.028, 0.022] },
         rgba: [0.55, 0.75, 0.95, 1.0],
         mass_kg: 0.15,
     },
     ObjectSpec {
         name: "ketchup",
-        shape: Shape::Box {
-            half: [0.03, 0.022, 0.06],
-        },
+        shape: Shape::Box { half: [0.03, 0.022, 0.06] },
         rgba: [0.75, 0.05, 0.05, 1.0],
         mass_kg: 0.25,
     },
     ObjectSpec {
         name: "milk",
-        shape: Shape::Box {
-            half: [0.032, 0.03, 0.06],
-        },
+        shape: Shape::Box { half: [0.032, 0.03, 0.06] },
         rgba: [0.95, 0.95, 0.95, 1.0],
         mass_kg: 0.30,
     },
     ObjectSpec {
         name: "butter",
-        shape: Shape::Box {
-            half: [0.045, 0.024, 0.018],
-        },
+        shape: Shape::Box { half: [0.045, 0.024, 0.018] },
         rgba: [0.98, 0.88, 0.35, 1.0],
         mass_kg: 0.12,
     },
     ObjectSpec {
         name: "orange_juice",
-        shape: Shape::Box {
-            half: [0.033, 0.031, 0.065],
-        },
+        shape: Shape::Box { half: [0.033, 0.031, 0.065] },
         rgba: [1.0, 0.55, 0.05, 1.0],
         mass_kg: 0.30,
     },
     ObjectSpec {
         name: "bbq_sauce",
-        shape: Shape::Cylinder {
-            radius: 0.027,
-            half_height: 0.06,
-        },
+        shape: Shape::Cylinder { radius: 0.027, half_height: 0.06 },
         rgba: [0.35, 0.18, 0.08, 1.0],
         mass_kg: 0.25,
     },
     ObjectSpec {
         name: "tomato_sauce",
-        shape: Shape::Cylinder {
-            radius: 0.03,
-            half_height: 0.045,
-        },
+        shape: Shape::Cylinder { radius: 0.03, half_height: 0.045 },
         rgba: [0.9, 0.3, 0.25, 1.0],
         mass_kg: 0.25,
     },
     ObjectSpec {
         name: "chocolate_pudding",
-        shape: Shape::Box {
-            half: [0.035, 0.026, 0.02],
-        },
+        shape: Shape::Box { half: [0.035, 0.026, 0.02] },
         rgba: [0.4, 0.22, 0.12, 1.0],
         mass_kg: 0.12,
     },
     ObjectSpec {
         name: "salad_dressing",
-        shape: Shape::Cylinder {
-            radius: 0.025,
-            half_height: 0.065,
-        },
+        shape: Shape::Cylinder { radius: 0.025, half_height: 0.065 },
         rgba: [0.55, 0.8, 0.3, 1.0],
         mass_kg: 0.22,
     },
@@ -162,13 +135,8 @@ pub struct BasketSpec {
 }
 
 /// The basket used by every task.
-pub const BASKET: BasketSpec = BasketSpec {
-    inner_half_x: 0.11,
-    inner_half_y: 0.11,
-    wall_height: 0.08,
-    wall: 0.01,
-    floor: 0.01,
-};
+pub const BASKET: BasketSpec =
+    BasketSpec { inner_half_x: 0.11, inner_half_y: 0.11, wall_height: 0.08, wall: 0.01, floor: 0.01 };
 
 /// Names of the cameras of the scene.
 pub const CAMERAS: [&str; 2] = ["agentview", "robot0_eye_in_hand"];
@@ -201,9 +169,7 @@ fn link_geoms(link: &str) -> &'static str {
             r#"<geom class="robot" type="cylinder" pos="0 0 0.06" size="0.09 0.06"/>
         <geom class="robot" type="capsule" fromto="-0.04 0 0.14 0 0 0.22" size="0.065"/>"#
         }
-        "panda_link1" => {
-            r#"<geom class="robot" type="capsule" fromto="0 0 -0.19 0 0 -0.06" size="0.062"/>"#
-        }
+        "panda_link1" => r#"<geom class="robot" type="capsule" fromto="0 0 -0.19 0 0 -0.06" size="0.062"/>"#,
         "panda_link2" => {
             r#"<geom class="robot" type="capsule" fromto="0 0 -0.05 0 0 0.05" size="0.06"/>
         <geom class="robot" type="capsule" fromto="0 -0.05 0 0 -0.23 0" size="0.055"/>"#
@@ -224,9 +190,7 @@ fn link_geoms(link: &str) -> &'static str {
             r#"<geom class="robot" type="capsule" fromto="0 0 -0.03 0 0 0.01" size="0.05"/>
         <geom class="robot" type="capsule" fromto="0.02 0 0 0.088 0 0" size="0.045"/>"#
         }
-        "panda_link7" => {
-            r#"<geom class="robot" type="cylinder" fromto="0 0 0.0 0 0 0.075" size="0.045"/>"#
-        }
+        "panda_link7" => r#"<geom class="robot" type="cylinder" fromto="0 0 0.0 0 0 0.075" size="0.045"/>"#,
         "panda_hand" => {
             r#"<geom class="robot" type="box" pos="0 0 0.028" size="0.025 0.095 0.028" rgba="0.85 0.85 0.88 1"/>
         <geom class="robot" type="cylinder" pos="0 0 -0.005" size="0.04 0.008"/>"#
@@ -316,15 +280,8 @@ fn arm_bodies(kin: &ArmKinematics, link: &str, depth: usize, out: &mut String) {
         }
         if j.child == "panda_hand" {
             let tcp = kin.hand_to_tcp.translation.vector;
-            let _ = writeln!(
-                out,
-                "{pad}  <site name=\"hand_site\" pos=\"0 0 0\" size=\"0.01\" group=\"4\"/>"
-            );
-            let _ = writeln!(
-                out,
-                "{pad}  <site name=\"tcp_site\" pos=\"{}\" size=\"0.01\" group=\"4\"/>",
-                v3(&tcp)
-            );
+            let _ = writeln!(out, "{pad}  <site name=\"hand_site\" pos=\"0 0 0\" size=\"0.01\" group=\"4\"/>");
+            let _ = writeln!(out, "{pad}  <site name=\"tcp_site\" pos=\"{}\" size=\"0.01\" group=\"4\"/>", v3(&tcp));
             let _ = writeln!(
                 out,
                 "{pad}  <camera name=\"robot0_eye_in_hand\" pos=\"0.05 0 0.0\" xyaxes=\"0 -1 0 -1 0 0\" fovy=\"{}\"/>",
@@ -385,10 +342,7 @@ pub fn mjcf(kin: &ArmKinematics, offscreen: (usize, usize)) -> String {
 "#,
         ow = offscreen.0,
         oh = offscreen.1,
-        eye = format_args!(
-            "{} {} {}",
-            AGENTVIEW_EYE[0], AGENTVIEW_EYE[1], AGENTVIEW_EYE[2]
-        ),
+        eye = format_args!("{} {} {}", AGENTVIEW_EYE[0], AGENTVIEW_EYE[1], AGENTVIEW_EYE[2]),
         xy = look_at_xyaxes(AGENTVIEW_EYE, AGENTVIEW_TARGET),
         fovy = f(AGENTVIEW_FOVY_DEG),
         base_z = f(TABLE_TOP_Z),
@@ -428,22 +382,10 @@ pub fn mjcf(kin: &ArmKinematics, offscreen: (usize, usize)) -> String {
         let [r, g, bl, a] = o.rgba;
         let geom = match o.shape {
             Shape::Box { half } => {
-                format!(
-                    "type=\"box\" size=\"{} {} {}\"",
-                    f(half[0]),
-                    f(half[1]),
-                    f(half[2])
-                )
+                format!("type=\"box\" size=\"{} {} {}\"", f(half[0]), f(half[1]), f(half[2]))
             }
-            Shape::Cylinder {
-                radius,
-                half_height,
-            } => {
-                format!(
-                    "type=\"cylinder\" size=\"{} {}\"",
-                    f(radius),
-                    f(half_height)
-                )
+            Shape::Cylinder { radius, half_height } => {
+                format!("type=\"cylinder\" size=\"{} {}\"", f(radius), f(half_height))
             }
         };
         let _ = writeln!(

@@ -27,12 +27,7 @@ pub struct SimConfig {
 
 impl Default for SimConfig {
     fn default() -> Self {
-        Self {
-            width: 224,
-            height: 224,
-            control_substeps: 25,
-            settle_physics_steps: 300,
-        }
+        Self { width: 224, height: 224, control_substeps: 25, settle_physics_steps: 300 }
     }
 }
 
@@ -92,7 +87,12 @@ pub struct Sim {
     pub(crate) video_enabled: bool,
     pub(crate) video_frames: Vec<Vec<u8>>,
     pub(crate) physics_steps: u64,
+    /// Polled between control steps of blocking motions; `true` stops the motion.
+    pub(crate) interrupt: Option<Interrupt>,
 }
+
+/// A check polled between control steps of blocking motions (see [`Sim::set_interrupt`]).
+pub type Interrupt = Box<dyn Fn() -> bool>;
 
 impl std::fmt::Debug for Sim {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -108,16 +108,12 @@ impl std::fmt::Debug for Sim {
 pub const FINGER_MAX_M: f64 = 0.04;
 
 fn id_of(model: &MjModel, kind: MjtObjBase, name: &str) -> Result<usize> {
-    model
-        .name_to_id(kind, name)
-        .ok_or_else(|| SimError::Model(format!("generated model lacks {kind:?} `{name}`")))
+    model.name_to_id(kind, name).ok_or_else(|| SimError::Model(format!("generated model lacks {kind:?} `{name}`")))
 }
 
 /// Converts MuJoCo's row-major 3×3 matrix to a rotation.
 pub(crate) fn mat_to_quat(m: &[f64; 9]) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
-        Matrix3::from_row_slice(m),
-    ))
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(Matrix3::from_row_slice(m)))
 }
 
 /// Quaternion about world z.
@@ -135,15 +131,11 @@ impl Sim {
             });
         }
         if config.control_substeps == 0 {
-            return Err(SimError::InvalidArgument {
-                name: "config.control_substeps",
-                detail: "0".into(),
-            });
+            return Err(SimError::InvalidArgument { name: "config.control_substeps", detail: "0".into() });
         }
         let kin = ArmKinematics::panda()?;
         let xml = scene::mjcf(&kin, (config.width.max(640), config.height.max(480)));
-        let model =
-            Arc::new(MjModel::from_xml_string(&xml).map_err(|e| SimError::Model(e.to_string()))?);
+        let model = Arc::new(MjModel::from_xml_string(&xml).map_err(|e| SimError::Model(e.to_string()))?);
         let ids = Self::resolve_ids(&model, &kin)?;
         let data = MjData::new(model.clone());
         let home = kin.home;
@@ -160,6 +152,7 @@ impl Sim {
             video_enabled: false,
             video_frames: Vec::new(),
             physics_steps: 0,
+            interrupt: None,
         };
         sim.place_robot_home();
         sim.data.forward();
@@ -175,18 +168,11 @@ impl Sim {
             let j = id_of(model, MjtObjBase::mjOBJ_JOINT, &names[k])?;
             arm_qpos[k] = model.jnt_qposadr()[j] as usize;
             arm_dof[k] = model.jnt_dofadr()[j] as usize;
-            arm_act[k] = id_of(
-                model,
-                MjtObjBase::mjOBJ_ACTUATOR,
-                &format!("actuator{}", k + 1),
-            )?;
+            arm_act[k] = id_of(model, MjtObjBase::mjOBJ_ACTUATOR, &format!("actuator{}", k + 1))?;
         }
         let mut finger_qpos = [0; 2];
         let mut finger_dof = [0; 2];
-        for (k, n) in ["panda_finger_joint1", "panda_finger_joint2"]
-            .iter()
-            .enumerate()
-        {
+        for (k, n) in ["panda_finger_joint1", "panda_finger_joint2"].iter().enumerate() {
             let j = id_of(model, MjtObjBase::mjOBJ_JOINT, n)?;
             finger_qpos[k] = model.jnt_qposadr()[j] as usize;
             finger_dof[k] = model.jnt_dofadr()[j] as usize;
@@ -257,20 +243,12 @@ impl Sim {
         self.place_robot_home();
         // Park every object on the floor behind the agentview camera.
         for (i, o) in self.ids.objects.clone().iter().enumerate() {
-            let pos = [
-                2.2 + 0.15 * (i % 5) as f64,
-                -0.4 + 0.2 * (i / 5) as f64,
-                -0.75 + o.half[2] + 0.001,
-            ];
+            let pos = [2.2 + 0.15 * (i % 5) as f64, -0.4 + 0.2 * (i / 5) as f64, -0.75 + o.half[2] + 0.001];
             self.set_free_pose(o.qpos, pos, [1.0, 0.0, 0.0, 0.0]);
         }
         for p in &spec.placements {
             let o = self.object(p.name)?.clone();
-            self.set_free_pose(
-                o.qpos,
-                [p.x, p.y, TABLE_TOP_Z + o.half[2] + 0.0015],
-                yaw_quat(p.yaw),
-            );
+            self.set_free_pose(o.qpos, [p.x, p.y, TABLE_TOP_Z + o.half[2] + 0.0015], yaw_quat(p.yaw));
         }
         let m = self.ids.basket_mocap;
         self.data.mocap_pos_mut()[m] = [spec.basket_xy[0], spec.basket_xy[1], TABLE_TOP_Z];
@@ -289,19 +267,10 @@ impl Sim {
     }
 
     pub(crate) fn object(&self, name: &str) -> Result<&ObjectIds> {
-        self.ids
-            .objects
-            .iter()
-            .find(|o| o.name == name)
-            .ok_or_else(|| SimError::UnknownObject {
-                name: name.to_string(),
-                known: self
-                    .ids
-                    .objects
-                    .iter()
-                    .map(|o| o.name.to_string())
-                    .collect(),
-            })
+        self.ids.objects.iter().find(|o| o.name == name).ok_or_else(|| SimError::UnknownObject {
+            name: name.to_string(),
+            known: self.ids.objects.iter().map(|o| o.name.to_string()).collect(),
+        })
     }
 
     /// One physics step with the current controls.
@@ -315,6 +284,18 @@ impl Sim {
         self.physics_step();
     }
 
+    /// Installs (or with `None` removes) the interrupt check of blocking motions. Moves,
+    /// trajectories and gripper runs poll it before every control step: a move then fails with
+    /// [`SimError::Interrupted`] and a gripper run stops where it is, holding its position.
+    pub fn set_interrupt(&mut self, check: Option<Interrupt>) {
+        self.interrupt = check;
+    }
+
+    /// Whether the installed interrupt check fires now.
+    pub fn is_interrupted(&self) -> bool {
+        self.interrupt.as_ref().is_some_and(|check| check())
+    }
+
     /// The loaded task, if any.
     pub fn task(&self) -> Option<&TaskSpec> {
         self.task.as_ref()
@@ -322,10 +303,7 @@ impl Sim {
 
     /// The task's instruction.
     pub fn instruction(&self) -> Result<&str> {
-        self.task
-            .as_ref()
-            .map(|t| t.instruction.as_str())
-            .ok_or(SimError::NoTask)
+        self.task.as_ref().map(|t| t.instruction.as_str()).ok_or(SimError::NoTask)
     }
 
     /// Settings.
@@ -372,11 +350,7 @@ impl Sim {
             positions.push(qpos[self.ids.finger_qpos[k]]);
             velocities.push(qvel[self.ids.finger_dof[k]]);
         }
-        JointState {
-            names,
-            positions,
-            velocities,
-        }
+        JointState { names, positions, velocities }
     }
 
     fn site_pose(&self, site: usize) -> Isometry3<f64> {
@@ -417,25 +391,17 @@ impl Sim {
         if id < 0 || i64::from(id) >= self.model.ffi().nbody {
             return None;
         }
-        self.model
-            .id_to_name(MjtObjBase::mjOBJ_BODY, id as usize)
-            .map(str::to_string)
+        self.model.id_to_name(MjtObjBase::mjOBJ_BODY, id as usize).map(str::to_string)
     }
 
     /// Body id of a named body.
     pub fn body_id(&self, name: &str) -> Result<usize> {
-        self.model
-            .name_to_id(MjtObjBase::mjOBJ_BODY, name)
-            .ok_or_else(|| SimError::UnknownObject {
-                name: name.to_string(),
-                known: (1..self.model.ffi().nbody as usize)
-                    .filter_map(|i| {
-                        self.model
-                            .id_to_name(MjtObjBase::mjOBJ_BODY, i)
-                            .map(str::to_string)
-                    })
-                    .collect(),
-            })
+        self.model.name_to_id(MjtObjBase::mjOBJ_BODY, name).ok_or_else(|| SimError::UnknownObject {
+            name: name.to_string(),
+            known: (1..self.model.ffi().nbody as usize)
+                .filter_map(|i| self.model.id_to_name(MjtObjBase::mjOBJ_BODY, i).map(str::to_string))
+                .collect(),
+        })
     }
 
     /// Joint position of a hinge in world coordinates (test helper for FK).
@@ -447,10 +413,7 @@ impl Sim {
     /// For tests and teleport-style setups.
     pub fn set_arm_joints(&mut self, q: &ArmJoints) -> Result<()> {
         if q.iter().any(|v| !v.is_finite()) {
-            return Err(SimError::InvalidArgument {
-                name: "q",
-                detail: format!("{q:?}"),
-            });
+            return Err(SimError::InvalidArgument { name: "q", detail: format!("{q:?}") });
         }
         let qpos = self.data.qpos_mut();
         for k in 0..ARM_DOF {

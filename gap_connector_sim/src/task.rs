@@ -21,12 +21,8 @@ pub enum TaskFamily {
 
 impl TaskFamily {
     /// All families.
-    pub const ALL: [TaskFamily; 4] = [
-        TaskFamily::PickPlace,
-        TaskFamily::PositionVariation,
-        TaskFamily::Distractors,
-        TaskFamily::BasketSwap,
-    ];
+    pub const ALL: [TaskFamily; 4] =
+        [TaskFamily::PickPlace, TaskFamily::PositionVariation, TaskFamily::Distractors, TaskFamily::BasketSwap];
 
     /// Canonical name, e.g. `tabletop/pick_place`.
     pub fn name(self) -> &'static str {
@@ -40,13 +36,10 @@ impl TaskFamily {
 
     /// Parses a family name.
     pub fn parse(name: &str) -> Result<Self> {
-        Self::ALL
-            .into_iter()
-            .find(|f| f.name() == name)
-            .ok_or_else(|| SimError::UnknownTaskFamily {
-                name: name.to_string(),
-                known: Self::ALL.iter().map(|f| f.name().to_string()).collect(),
-            })
+        Self::ALL.into_iter().find(|f| f.name() == name).ok_or_else(|| SimError::UnknownTaskFamily {
+            name: name.to_string(),
+            known: Self::ALL.iter().map(|f| f.name().to_string()).collect(),
+        })
     }
 
     /// Number of task ids (one per target object).
@@ -88,13 +81,7 @@ pub struct TaskSpec {
 }
 
 /// Fixed slots of `pick_place` (basket on +y).
-const SLOTS: [[f64; 2]; 5] = [
-    [0.42, -0.22],
-    [0.42, -0.02],
-    [0.56, -0.12],
-    [0.66, -0.27],
-    [0.64, 0.03],
-];
+const SLOTS: [[f64; 2]; 5] = [[0.42, -0.22], [0.42, -0.02], [0.56, -0.12], [0.66, -0.27], [0.64, 0.03]];
 /// Basket centre for the default layout.
 const BASKET_LEFT: [f64; 2] = [0.55, 0.28];
 
@@ -106,11 +93,7 @@ fn pretty(name: &str) -> String {
 pub fn generate(family: TaskFamily, task_id: usize, seed: u64) -> Result<TaskSpec> {
     let count = family.task_count();
     if task_id >= count {
-        return Err(SimError::TaskIdOutOfRange {
-            family: family.name().to_string(),
-            task_id,
-            count,
-        });
+        return Err(SimError::TaskIdOutOfRange { family: family.name().to_string(), task_id, count });
     }
     let mut rng = ChaCha8Rng::seed_from_u64(
         seed ^ ((task_id as u64) << 32) ^ ((family as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)),
@@ -120,16 +103,10 @@ pub fn generate(family: TaskFamily, task_id: usize, seed: u64) -> Result<TaskSpe
         TaskFamily::Distractors => 8,
         _ => 5,
     };
-    let objects: Vec<ObjectSpec> = (0..n_on_table)
-        .map(|k| OBJECTS[(task_id + k * 3) % OBJECTS.len()])
-        .collect();
+    let objects: Vec<ObjectSpec> = (0..n_on_table).map(|k| OBJECTS[(task_id + k * 3) % OBJECTS.len()]).collect();
     // (task_id + 3k) mod 10 is distinct for k < 10 since gcd(3, 10) = 1.
     let mirror = family == TaskFamily::BasketSwap;
-    let basket_xy = if mirror {
-        [BASKET_LEFT[0], -BASKET_LEFT[1]]
-    } else {
-        BASKET_LEFT
-    };
+    let basket_xy = if mirror { [BASKET_LEFT[0], -BASKET_LEFT[1]] } else { BASKET_LEFT };
     let placements = match family {
         TaskFamily::PickPlace | TaskFamily::BasketSwap => {
             // The target's slot rotates with the task id.
@@ -162,10 +139,7 @@ pub fn generate(family: TaskFamily, task_id: usize, seed: u64) -> Result<TaskSpe
         task_id,
         seed,
         target: target.name,
-        instruction: format!(
-            "pick up the {} and place it in the basket",
-            pretty(target.name)
-        ),
+        instruction: format!("pick up the {} and place it in the basket", pretty(target.name)),
         placements,
         basket_xy,
     })
@@ -189,8 +163,7 @@ fn random_layout(
             let x = rng.random_range(xr.0..xr.1);
             let y = rng.random_range(yr.0..yr.1);
             let free = out.iter().all(|(p, pr)| (p.x - x).hypot(p.y - y) >= r + pr)
-                && ((x - basket_xy[0]).abs() > basket_r + r
-                    || (y - basket_xy[1]).abs() > basket_r + r);
+                && ((x - basket_xy[0]).abs() > basket_r + r || (y - basket_xy[1]).abs() > basket_r + r);
             if free {
                 placed = Some((x, y));
                 break;
@@ -199,15 +172,7 @@ fn random_layout(
         // A dense layout that found no room drops the object (it stays parked).
         if let Some((x, y)) = placed {
             let yaw = rng.random_range(-std::f64::consts::FRAC_PI_2..std::f64::consts::FRAC_PI_2);
-            out.push((
-                Placement {
-                    name: o.name,
-                    x,
-                    y,
-                    yaw,
-                },
-                r,
-            ));
+            out.push((Placement { name: o.name, x, y, yaw }, r));
         }
     }
     out.into_iter().map(|(p, _)| p).collect()
@@ -231,15 +196,10 @@ mod tests {
                 assert_ne!(a.placements, c.placements);
             }
         }
-        assert!(matches!(
-            generate(TaskFamily::PickPlace, 10, 0),
-            Err(SimError::TaskIdOutOfRange { .. })
-        ));
+        assert!(matches!(generate(TaskFamily::PickPlace, 10, 0), Err(SimError::TaskIdOutOfRange { .. })));
         assert!(TaskFamily::parse("tabletop/nope").is_err());
         assert_eq!(
-            generate(TaskFamily::PickPlace, 2, 0)
-                .expect("task")
-                .instruction,
+            generate(TaskFamily::PickPlace, 2, 0).expect("task").instruction,
             "pick up the ketchup and place it in the basket"
         );
     }
@@ -248,11 +208,7 @@ mod tests {
     fn distractor_layouts_place_eight_objects_without_overlap() {
         for seed in 0..30 {
             let t = generate(TaskFamily::Distractors, (seed % 10) as usize, seed).expect("task");
-            assert!(
-                t.placements.len() >= 7,
-                "seed {seed}: {}",
-                t.placements.len()
-            );
+            assert!(t.placements.len() >= 7, "seed {seed}: {}", t.placements.len());
         }
     }
 }

@@ -123,8 +123,7 @@ impl WorldSnapshot {
     /// Whether any robot link (`panda_*`) touches `name`.
     pub fn is_grasped(&self, name: &str) -> bool {
         self.contacts.iter().any(|c| {
-            (c.body_a == name && c.body_b.starts_with("panda_"))
-                || (c.body_b == name && c.body_a.starts_with("panda_"))
+            (c.body_a == name && c.body_b.starts_with("panda_")) || (c.body_b == name && c.body_a.starts_with("panda_"))
         })
     }
 }
@@ -148,11 +147,7 @@ impl Sim {
         let b = BASKET;
         Aabb {
             min: [p[0] - b.inner_half_x, p[1] - b.inner_half_y, p[2] + b.floor],
-            max: [
-                p[0] + b.inner_half_x,
-                p[1] + b.inner_half_y,
-                p[2] + b.wall_height,
-            ],
+            max: [p[0] + b.inner_half_x, p[1] + b.inner_half_y, p[2] + b.wall_height],
         }
     }
 
@@ -161,10 +156,7 @@ impl Sim {
         let aabb = self.model.geom_aabb();
         let xpos = self.data.geom_xpos();
         let xmat = self.data.geom_xmat();
-        let mut out = Aabb {
-            min: [f64::INFINITY; 3],
-            max: [f64::NEG_INFINITY; 3],
-        };
+        let mut out = Aabb { min: [f64::INFINITY; 3], max: [f64::NEG_INFINITY; 3] };
         let mut any = false;
         for g in 0..geom_body.len() {
             if geom_body[g] as usize != body {
@@ -175,8 +167,7 @@ impl Sim {
             let a = aabb[g];
             for i in 0..3 {
                 let c = xpos[g][i] + m[3 * i] * a[0] + m[3 * i + 1] * a[1] + m[3 * i + 2] * a[2];
-                let h =
-                    m[3 * i].abs() * a[3] + m[3 * i + 1].abs() * a[4] + m[3 * i + 2].abs() * a[5];
+                let h = m[3 * i].abs() * a[3] + m[3 * i + 1].abs() * a[4] + m[3 * i + 2].abs() * a[5];
                 out.min[i] = out.min[i].min(c - h);
                 out.max[i] = out.max[i].max(c + h);
             }
@@ -192,9 +183,7 @@ impl Sim {
         if g < 0 {
             return "none".into();
         }
-        self.model
-            .id_to_name(MjtObjBase::mjOBJ_GEOM, g as usize)
-            .map_or_else(|| format!("geom{g}"), str::to_string)
+        self.model.id_to_name(MjtObjBase::mjOBJ_GEOM, g as usize).map_or_else(|| format!("geom{g}"), str::to_string)
     }
 
     fn body_state(&self, id: usize, name: String) -> BodyState {
@@ -202,12 +191,7 @@ impl Sim {
         let q = mat_to_quat(&self.data.xmat()[id]);
         let qq = q.quaternion();
         BodyState {
-            half_extents: self
-                .ids
-                .objects
-                .iter()
-                .find(|o| o.body == id)
-                .map(|o| o.half),
+            half_extents: self.ids.objects.iter().find(|o| o.body == id).map(|o| o.half),
             name,
             id,
             position: self.data.xpos()[id],
@@ -246,17 +230,12 @@ impl Sim {
     /// Ground-truth snapshot of the world.
     pub fn world_snapshot(&self) -> WorldSnapshot {
         let nbody = self.model.ffi().nbody as usize;
-        let bodies = (1..nbody)
-            .filter_map(|i| self.body_name(i as i32).map(|n| self.body_state(i, n)))
-            .collect();
+        let bodies = (1..nbody).filter_map(|i| self.body_name(i as i32).map(|n| self.body_state(i, n))).collect();
         let js = self.joint_state();
         WorldSnapshot {
             time_s: self.data.time(),
             bodies,
-            containers: vec![Region {
-                name: "basket".into(),
-                aabb: self.basket_cavity(),
-            }],
+            containers: vec![Region { name: "basket".into(), aabb: self.basket_cavity() }],
             contacts: self.contacts(),
             robot: RobotState {
                 joint_names: js.names[..7].to_vec(),
@@ -288,9 +267,6 @@ impl Sim {
     pub fn check_success(&self) -> Result<SuccessReport> {
         let t = self.task.as_ref().ok_or(SimError::NoTask)?;
         let ok = self.is_in_basket(t.target)?;
-        Ok(SuccessReport {
-            task_completed: ok,
-            reward: if ok { 1.0 } else { 0.0 },
-        })
+        Ok(SuccessReport { task_completed: ok, reward: if ok { 1.0 } else { 0.0 } })
     }
 }

@@ -67,9 +67,7 @@ pub fn pick_and_place(sim: &mut Sim) -> Result<Trial, SimError> {
     sim.go_to_pose(&grasp, Some(TCP), 0.12, 0.0, 0)?;
     // Straight down for the last part.
     let hand_at = |p: [f64; 3]| {
-        let iso = Pose::new(p, rot)
-            .to_isometry()
-            .map(|i| i * nalgebra::Translation3::new(TCP[0], TCP[1], TCP[2]));
+        let iso = Pose::new(p, rot).to_isometry().map(|i| i * nalgebra::Translation3::new(TCP[0], TCP[1], TCP[2]));
         iso.map(|i| Pose::from_isometry(&i))
     };
     sim.go_to_pose_cartesian(&hand_at([x, y, grasp_z])?, 0)?;
@@ -90,10 +88,6 @@ pub fn pick_and_place(sim: &mut Sim) -> Result<Trial, SimError> {
     Ok(Trial {
         success: s.task_completed,
         grip_fraction: grip,
-        note: format!(
-            "{target}: final pos {:?} speed {:.3}",
-            tb.position,
-            tb.speed()
-        ),
+        note: format!("{target}: final pos {:?} speed {:.3}", tb.position, tb.speed()),
     })
 }

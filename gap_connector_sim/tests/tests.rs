@@ -1,6 +1,11 @@
 //! Integration tests against real MuJoCo and real offscreen rendering (one test binary).
 
 mod common;
+mod connector;
+mod graph_run;
+mod perception;
+mod pick_place_graph;
+mod rig;
 
 use gap_connector_sim::kinematics::ARM_DOF;
 use gap_connector_sim::{RenderRequest, Sim, SimConfig, SimError};
@@ -26,10 +31,7 @@ fn urdf_fk_matches_mujoco_sites() {
     for _ in 0..25 {
         let q: [f64; ARM_DOF] = std::array::from_fn(|k| rng.random_range(lo[k]..hi[k]));
         sim.set_arm_joints(&q).expect("set joints");
-        for (mj, fk) in [
-            (sim.ee_pose(), kin.fk_hand(&q)),
-            (sim.tcp_pose(), kin.fk_tcp(&q)),
-        ] {
+        for (mj, fk) in [(sim.ee_pose(), kin.fk_hand(&q)), (sim.tcp_pose(), kin.fk_tcp(&q))] {
             let m = iso(&mj);
             let dp = (m.translation.vector - fk.translation.vector).norm();
             let dr = m.rotation.angle_to(&fk.rotation);
@@ -44,21 +46,12 @@ fn urdf_fk_matches_mujoco_sites() {
 fn reset_is_deterministic() {
     let mut a = sim();
     let mut b = sim();
-    for fam in [
-        "tabletop/pick_place",
-        "tabletop/posvar",
-        "tabletop/distractors",
-        "tabletop/basket_swap",
-    ] {
+    for fam in ["tabletop/pick_place", "tabletop/posvar", "tabletop/distractors", "tabletop/basket_swap"] {
         a.reset(fam, 3, 42).expect("reset");
         b.reset(fam, 3, 42).expect("reset");
         assert_eq!(a.qpos(), b.qpos(), "{fam}");
-        let ra = a
-            .render("agentview", RenderRequest::default())
-            .expect("render");
-        let rb = b
-            .render("agentview", RenderRequest::default())
-            .expect("render");
+        let ra = a.render("agentview", RenderRequest::default()).expect("render");
+        let rb = b.render("agentview", RenderRequest::default()).expect("render");
         assert_eq!(ra.rgb, rb.rgb, "{fam}");
         assert_eq!(ra.depth, rb.depth, "{fam}");
         b.reset(fam, 3, 43).expect("reset");
@@ -78,33 +71,19 @@ fn reset_is_deterministic() {
 #[test]
 fn reset_places_objects_at_rest() {
     let mut sim = sim();
-    for (fam, id) in [
-        ("tabletop/pick_place", 2),
-        ("tabletop/distractors", 5),
-        ("tabletop/basket_swap", 0),
-    ] {
+    for (fam, id) in [("tabletop/pick_place", 2), ("tabletop/distractors", 5), ("tabletop/basket_swap", 0)] {
         let task = sim.reset(fam, id, 1).expect("reset").clone();
         let snap = sim.world_snapshot();
         assert_eq!(snap.target.as_deref(), Some(task.target));
         assert!(task.instruction.contains(&task.target.replace('_', " ")));
-        let on_table: Vec<_> = task
-            .placements
-            .iter()
-            .map(|p| snap.body(p.name).expect("body"))
-            .collect();
+        let on_table: Vec<_> = task.placements.iter().map(|p| snap.body(p.name).expect("body")).collect();
         for b in &on_table {
             assert!(b.speed() < 0.02, "{} moving at {}", b.name, b.speed());
-            assert!(
-                b.aabb.min[2] > -0.005 && b.aabb.min[2] < 0.01,
-                "{} bottom {}",
-                b.name,
-                b.aabb.min[2]
-            );
+            assert!(b.aabb.min[2] > -0.005 && b.aabb.min[2] < 0.01, "{} bottom {}", b.name, b.aabb.min[2]);
         }
         for (i, x) in on_table.iter().enumerate() {
             for y in &on_table[i + 1..] {
-                let overlap =
-                    (0..2).all(|k| x.aabb.min[k] < y.aabb.max[k] && y.aabb.min[k] < x.aabb.max[k]);
+                let overlap = (0..2).all(|k| x.aabb.min[k] < y.aabb.max[k] && y.aabb.min[k] < x.aabb.max[k]);
                 let close = (x.position[0] - y.position[0]).hypot(x.position[1] - y.position[1]);
                 assert!(!overlap || close > 0.06, "{} overlaps {}", x.name, y.name);
             }
@@ -124,16 +103,7 @@ fn cameras_render_rgb_depth_segmentation() {
     let target = sim.task().expect("task").target;
     let tid = sim.body_id(target).expect("id") as i32;
     for cam in ["agentview", "robot0_eye_in_hand"] {
-        let f = sim
-            .render(
-                cam,
-                RenderRequest {
-                    rgb: true,
-                    depth: true,
-                    segmentation: true,
-                },
-            )
-            .expect("render");
+        let f = sim.render(cam, RenderRequest { rgb: true, depth: true, segmentation: true }).expect("render");
         assert_eq!((f.width, f.height), (224, 224));
         assert_eq!(f.rgb.len(), 224 * 224 * 3);
         assert_eq!(f.depth.len(), 224 * 224);
@@ -141,9 +111,7 @@ fn cameras_render_rgb_depth_segmentation() {
         assert!(f.depth.iter().all(|d| d.is_finite() && *d > 0.0));
         assert!(f.rgb.iter().any(|&v| v > 30), "{cam} image is black");
         if cam == "agentview" {
-            let hits: Vec<usize> = (0..f.segmentation.len())
-                .filter(|&i| f.segmentation[i] == tid)
-                .collect();
+            let hits: Vec<usize> = (0..f.segmentation.len()).filter(|&i| f.segmentation[i] == tid).collect();
             assert!(hits.len() > 20, "target covers {} px", hits.len());
             // Project the target centre with the intrinsics and camera pose.
             let pose = iso(&f.pose);
@@ -152,90 +120,39 @@ fn cameras_render_rgb_depth_segmentation() {
             let k = f.intrinsics;
             let u = k[0][0] * pc.x / pc.z + k[0][2];
             let v = k[1][1] * pc.y / pc.z + k[1][2];
-            let (mu, mv) = hits.iter().fold((0.0, 0.0), |(a, b), &i| {
-                (a + (i % 224) as f64, b + (i / 224) as f64)
-            });
+            let (mu, mv) = hits.iter().fold((0.0, 0.0), |(a, b), &i| (a + (i % 224) as f64, b + (i / 224) as f64));
             let n = hits.len() as f64;
-            assert!(
-                (u - mu / n).abs() < 6.0 && (v - mv / n).abs() < 6.0,
-                "proj ({u},{v}) seg ({},{})",
-                mu / n,
-                mv / n
-            );
+            assert!((u - mu / n).abs() < 6.0 && (v - mv / n).abs() < 6.0, "proj ({u},{v}) seg ({},{})", mu / n, mv / n);
             // Depth at the target's pixel agrees with its camera-frame z (front face is nearer).
             let i = (v.round() as usize) * 224 + u.round() as usize;
-            assert!(
-                (f64::from(f.depth[i]) - pc.z).abs() < 0.06,
-                "depth {} vs z {}",
-                f.depth[i],
-                pc.z
-            );
+            assert!((f64::from(f.depth[i]) - pc.z).abs() < 0.06, "depth {} vs z {}", f.depth[i], pc.z);
         }
     }
     let cam = sim.camera_pose("agentview").expect("pose");
     assert!(cam.position[0] > 1.0);
-    assert!(matches!(
-        sim.render("nope", RenderRequest::default()),
-        Err(SimError::UnknownCamera { .. })
-    ));
-    assert!(matches!(
-        sim.camera_pose("nope"),
-        Err(SimError::UnknownCamera { .. })
-    ));
-    assert!(matches!(
-        sim.intrinsics("nope"),
-        Err(SimError::UnknownCamera { .. })
-    ));
+    assert!(matches!(sim.render("nope", RenderRequest::default()), Err(SimError::UnknownCamera { .. })));
+    assert!(matches!(sim.camera_pose("nope"), Err(SimError::UnknownCamera { .. })));
+    assert!(matches!(sim.intrinsics("nope"), Err(SimError::UnknownCamera { .. })));
 }
 
 /// Bad input gives typed errors, never panics.
 #[test]
 fn bad_input_is_rejected() {
     let mut sim = sim();
-    assert!(matches!(
-        sim.reset("tabletop/none", 0, 0),
-        Err(SimError::UnknownTaskFamily { .. })
-    ));
-    assert!(matches!(
-        sim.reset("tabletop/pick_place", 99, 0),
-        Err(SimError::TaskIdOutOfRange { .. })
-    ));
+    assert!(matches!(sim.reset("tabletop/none", 0, 0), Err(SimError::UnknownTaskFamily { .. })));
+    assert!(matches!(sim.reset("tabletop/pick_place", 99, 0), Err(SimError::TaskIdOutOfRange { .. })));
     assert!(matches!(sim.check_success(), Err(SimError::NoTask)));
     sim.reset("tabletop/pick_place", 0, 0).expect("reset");
-    assert!(matches!(
-        sim.body_state_by_name("unicorn"),
-        Err(SimError::UnknownObject { .. })
-    ));
-    assert!(matches!(
-        sim.move_to_joints(&[], 0.0, 0),
-        Err(SimError::InvalidArgument { .. })
-    ));
-    assert!(matches!(
-        sim.move_to_joints(&[f64::NAN; 7], 0.0, 0),
-        Err(SimError::InvalidArgument { .. })
-    ));
-    assert!(matches!(
-        sim.apply_policy_action(&[0.0; 6]),
-        Err(SimError::InvalidArgument { .. })
-    ));
+    assert!(matches!(sim.body_state_by_name("unicorn"), Err(SimError::UnknownObject { .. })));
+    assert!(matches!(sim.move_to_joints(&[], 0.0, 0), Err(SimError::InvalidArgument { .. })));
+    assert!(matches!(sim.move_to_joints(&[f64::NAN; 7], 0.0, 0), Err(SimError::InvalidArgument { .. })));
+    assert!(matches!(sim.apply_policy_action(&[0.0; 6]), Err(SimError::InvalidArgument { .. })));
     let far = gap_connector_sim::Pose::new([3.0, 0.0, 0.5], common::down(0.0));
-    assert!(matches!(
-        sim.go_to_pose(&far, None, 0.0, 0.0, 0),
-        Err(SimError::Unreachable { .. })
-    ));
-    assert!(matches!(
-        sim.solve_ik(&far, None),
-        Err(SimError::Unreachable { .. })
-    ));
+    assert!(matches!(sim.go_to_pose(&far, None, 0.0, 0.0, 0), Err(SimError::Unreachable { .. })));
+    assert!(matches!(sim.solve_ik(&far, None), Err(SimError::Unreachable { .. })));
     let zero_q = gap_connector_sim::Pose::new([0.5, 0.0, 0.3], [0.0; 4]);
-    assert!(matches!(
-        sim.go_to_pose(&zero_q, None, 0.0, 0.0, 0),
-        Err(SimError::InvalidArgument { .. })
-    ));
-    assert!(matches!(
-        sim.step(Some(2.0)),
-        Err(SimError::InvalidArgument { .. })
-    ));
+    assert!(matches!(sim.go_to_pose(&zero_q, None, 0.0, 0.0, 0), Err(SimError::InvalidArgument { .. })));
+    assert!(matches!(sim.step(Some(2.0)), Err(SimError::InvalidArgument { .. })));
 }
 
 /// Joint moves settle within tolerance; IK moves reach the pose; the gripper reports fractions.
@@ -252,9 +169,7 @@ fn motion_reaches_targets() {
         assert!((got - want).abs() < 0.01);
     }
     let target = gap_connector_sim::Pose::new([0.5, -0.1, 0.25], common::down(0.3));
-    let out = sim
-        .go_to_pose(&target, Some([0.0; 3]), 0.05, 0.0, 0)
-        .expect("go_to_pose");
+    let out = sim.go_to_pose(&target, Some([0.0; 3]), 0.05, 0.0, 0).expect("go_to_pose");
     assert!(out.reached);
     let ee = iso(&sim.ee_pose());
     assert!((ee.translation.vector - iso(&target).translation.vector).norm() < 0.01);
@@ -263,15 +178,8 @@ fn motion_reaches_targets() {
     assert!((iso(&sim.ee_pose()).translation.vector - iso(&line).translation.vector).norm() < 0.01);
     assert!(sim.close_gripper(0) < 0.02);
     assert!(sim.open_gripper(0) > 0.98);
-    let traj = vec![
-        vec![0.0, -0.6, 0.0, -2.3, 0.0, 1.7, 0.78],
-        sim.kinematics().home.to_vec(),
-    ];
-    assert!(
-        sim.execute_trajectory(&traj, 1, 0.0, 0)
-            .expect("trajectory")
-            .reached
-    );
+    let traj = vec![vec![0.0, -0.6, 0.0, -2.3, 0.0, 1.7, 0.78], sim.kinematics().home.to_vec()];
+    assert!(sim.execute_trajectory(&traj, 1, 0.0, 0).expect("trajectory").reached);
 }
 
 /// OSC_POSE actions move the TCP by 5 cm per unit and close/open the gripper.
@@ -281,8 +189,7 @@ fn policy_actions_move_the_tcp() {
     sim.reset("tabletop/pick_place", 0, 0).expect("reset");
     let p0 = iso(&sim.tcp_pose());
     for _ in 0..4 {
-        sim.apply_policy_action(&[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0])
-            .expect("action");
+        sim.apply_policy_action(&[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0]).expect("action");
     }
     for _ in 0..10 {
         sim.step(None).expect("step");
@@ -291,19 +198,13 @@ fn policy_actions_move_the_tcp() {
     let dz = p1.translation.z - p0.translation.z;
     assert!((dz - 0.2).abs() < 0.02, "dz {dz}");
     let r0 = p0.rotation;
-    sim.apply_policy_action(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.4, 1.0])
-        .expect("action");
+    sim.apply_policy_action(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.4, 1.0]).expect("action");
     for _ in 0..20 {
-        sim.apply_policy_action(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
-            .expect("action");
+        sim.apply_policy_action(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]).expect("action");
     }
     let r1 = iso(&sim.tcp_pose()).rotation;
     let expect = UnitQuaternion::from_euler_angles(0.0, 0.0, 0.2) * r0;
-    assert!(
-        r1.angle_to(&expect) < 0.03,
-        "rotation off by {}",
-        r1.angle_to(&expect)
-    );
+    assert!(r1.angle_to(&expect) < 0.03, "rotation off by {}", r1.angle_to(&expect));
     assert!(sim.gripper_fraction() < 0.05);
 }
 
@@ -336,8 +237,7 @@ fn scripted_pick_and_place_succeeds() {
     let mut ok = 0;
     let mut log = Vec::new();
     for id in 0..10 {
-        sim.reset("tabletop/pick_place", id, id as u64)
-            .expect("reset");
+        sim.reset("tabletop/pick_place", id, id as u64).expect("reset");
         let t = common::pick_and_place(&mut sim);
         if matches!(&t, Ok(t) if t.success) {
             ok += 1;
@@ -352,11 +252,7 @@ fn scripted_pick_and_place_succeeds() {
 #[test]
 fn scripted_pick_and_place_on_variations() {
     let mut sim = sim();
-    for (fam, bar) in [
-        ("tabletop/posvar", 8),
-        ("tabletop/basket_swap", 9),
-        ("tabletop/distractors", 7),
-    ] {
+    for (fam, bar) in [("tabletop/posvar", 8), ("tabletop/basket_swap", 9), ("tabletop/distractors", 7)] {
         let mut ok = 0;
         let mut log = Vec::new();
         for id in 0..10 {
@@ -389,14 +285,9 @@ fn grasp_is_visible_in_contacts() {
     };
     let rot = common::down(yaw);
     let grasp = gap_connector_sim::Pose::new([b.position[0], b.position[1], z], rot);
-    sim.go_to_pose(&grasp, Some(common::TCP), 0.1, 0.0, 0)
-        .expect("approach");
+    sim.go_to_pose(&grasp, Some(common::TCP), 0.1, 0.0, 0).expect("approach");
     sim.close_gripper(0);
     assert!(sim.world_snapshot().is_grasped(&target));
     let c = sim.world_snapshot().contacts;
-    assert!(
-        c.iter()
-            .any(|c| c.geom_a.ends_with("_pad") || c.geom_b.ends_with("_pad")),
-        "{c:?}"
-    );
+    assert!(c.iter().any(|c| c.geom_a.ends_with("_pad") || c.geom_b.ends_with("_pad")), "{c:?}");
 }
