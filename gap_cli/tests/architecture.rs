@@ -21,7 +21,10 @@ fn members() -> Vec<String> {
 fn required_deps(krate: &str) -> Vec<String> {
     let m = manifest(krate);
     let deps = m.get("dependencies").and_then(|d| d.as_table()).cloned().unwrap_or_default();
-    deps.into_iter().filter(|(_, v)| !v.get("optional").and_then(|o| o.as_bool()).unwrap_or(false)).map(|(k, _)| k).collect()
+    deps.into_iter()
+        .filter(|(_, v)| !v.get("optional").and_then(|o| o.as_bool()).unwrap_or(false))
+        .map(|(k, _)| k)
+        .collect()
 }
 
 #[test]
@@ -32,7 +35,10 @@ fn architecture_table_lists_every_crate() {
         assert!(root().join(&member).join("package.xml").is_file(), "{member} has no package.xml");
         let lib = root().join(&member).join("src/lib.rs");
         if lib.is_file() {
-            assert!(std::fs::read_to_string(&lib).unwrap().starts_with("//!"), "{member}/src/lib.rs must start with a doc comment");
+            assert!(
+                std::fs::read_to_string(&lib).unwrap().starts_with("//!"),
+                "{member}/src/lib.rs must start with a doc comment"
+            );
         }
     }
 }
@@ -52,7 +58,11 @@ fn core_and_executor_do_not_depend_on_connectors_ros_or_mujoco() {
             let text = std::fs::read_to_string(&path).unwrap();
             let code = text.lines().filter(|l| !l.trim_start().starts_with("//"));
             for line in code {
-                assert!(!line.contains("gap_connector_sim::"), "{} (library code) names the simulator: {line}", path.display());
+                assert!(
+                    !line.contains("gap_connector_sim::"),
+                    "{} (library code) names the simulator: {line}",
+                    path.display()
+                );
             }
         }
     }

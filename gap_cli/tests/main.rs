@@ -1,4 +1,5 @@
 //! End-to-end and repository-level tests of gap.
+#![allow(clippy::unwrap_used, reason = "test fixtures fail loudly by design")]
 
 mod architecture;
 mod run;

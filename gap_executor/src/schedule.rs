@@ -37,7 +37,7 @@ use crate::resolve::resolve_inputs;
 use crate::script::{ScriptLimits, ScriptRuntime};
 use crate::stream::{StreamSlot, observation_period, spawn_observation_poller};
 use crate::trace::Trace;
-use crate::validate::{ValidationContext, successors, validate};
+use crate::validate::{Adjacency, ValidationContext, validate};
 use crate::workflow::{EndStatus, Input, NodeDef, NodeKind, Scope, SubgraphDef, ToolCall, Workflow};
 
 /// Knobs of the executor.
@@ -327,15 +327,10 @@ fn register_topology(wf: &Workflow, trace: &Trace) {
         }
     }
     for (prefix, scope) in &scopes {
-        let statics = static_targets(scope);
+        let adjacency = Adjacency::of(scope);
         for name in scope.nodes.keys() {
-            // The order of `successors`: static edges, then conditional mapping targets.
-            let conditional =
-                scope.conditional_edges.get(name).into_iter().flat_map(|ce| ce.mapping.values().map(String::as_str));
-            for target in statics.get(name.as_str()).into_iter().flatten().copied().chain(conditional) {
-                if target != "END" {
-                    trace.register_edge(&format!("{prefix}{name}"), &format!("{prefix}{target}"));
-                }
+            for &target in adjacency.successors(name).iter().filter(|t| **t != "END") {
+                trace.register_edge(&format!("{prefix}{name}"), &format!("{prefix}{target}"));
             }
         }
     }
@@ -436,10 +431,11 @@ async fn scope_loop(
 ) -> Result<ScopeEnd, ExecError> {
     let scope = run.scope(id);
     let statics = static_targets(scope);
+    let adjacency = Adjacency::of(scope);
     let mut completed: HashSet<String> = HashSet::new();
     let mut spawned: HashSet<String> = HashSet::new();
     let mut terminal: Option<String> = None;
-    let mut frontier = dedup(successors(scope, "START").into_iter().filter(|t| *t != "END").map(str::to_string));
+    let mut frontier = dedup(adjacency.successors("START").iter().filter(|t| **t != "END").map(|t| t.to_string()));
     let mut steps: u64 = 0;
     while !frontier.is_empty() {
         if cancel.is_cancelled() {
@@ -492,7 +488,7 @@ async fn scope_loop(
                 Some(t) if t == "END" => terminal = Some(name.clone()),
                 Some(t) => {
                     if completed.contains(&t) {
-                        reopen(scope, &t, &mut completed);
+                        reopen(&adjacency, &t, &mut completed);
                     }
                     queued.push(t);
                 }
@@ -520,15 +516,10 @@ fn dedup(names: impl Iterator<Item = String>) -> Vec<String> {
 }
 
 /// A conditional edge back to a completed node re-opens everything forward-reachable from it.
-fn reopen(scope: &Scope, target: &str, completed: &mut HashSet<String>) {
-    let mut stack = vec![target.to_string()];
-    let mut seen = HashSet::new();
-    while let Some(n) = stack.pop() {
-        if n == "END" || !seen.insert(n.clone()) {
-            continue;
-        }
-        completed.remove(&n);
-        stack.extend(successors(scope, &n).into_iter().map(str::to_string));
+fn reopen(adjacency: &Adjacency<'_>, target: &str, completed: &mut HashSet<String>) {
+    completed.remove(target);
+    for n in adjacency.forward_from(target) {
+        completed.remove(n);
     }
 }
 

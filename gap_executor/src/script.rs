@@ -176,7 +176,7 @@ impl ScriptRuntime {
         BUDGET.with(|b| *b.borrow_mut() = Some(Budget { deadline: Instant::now() + self.limits.wall_time, cancel }));
         let input_map: rhai::Map = inputs.into_iter().map(|(k, v)| (k.into(), to_dynamic(v))).collect();
         let mut scope = rhai::Scope::new();
-        let options = rhai::CallFnOptions::new().eval_ast(false);
+        let options = rhai::CallFnOptions::new().eval_ast(true).rewind_scope(true);
         let result = self.engine.call_fn_with_options::<Dynamic>(options, &mut scope, &ast, "run", (sctx, input_map));
         BUDGET.with(|b| *b.borrow_mut() = None);
         if let Some(e) = terminal.lock().unwrap_or_else(|p| p.into_inner()).take() {

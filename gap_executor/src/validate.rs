@@ -42,35 +42,50 @@ struct Validator<'a> {
     issues: Vec<Issue>,
 }
 
-/// Targets of a node: static edge targets plus conditional mapping targets.
-pub fn successors<'s>(scope: &'s Scope, node: &str) -> Vec<&'s str> {
-    let mut out: Vec<&str> = scope.edges.iter().filter(|(a, _)| a == node).map(|(_, b)| b.as_str()).collect();
-    if let Some(ce) = scope.conditional_edges.get(node) {
-        out.extend(ce.mapping.values().map(String::as_str));
-    }
-    out
-}
-
 /// Nodes reachable from `START` (excluding the pseudo nodes).
 pub fn reachable(scope: &Scope) -> HashSet<&str> {
-    forward_from(scope, "START")
+    Adjacency::of(scope).forward_from("START")
 }
 
-fn forward_from<'s>(scope: &'s Scope, start: &'s str) -> HashSet<&'s str> {
-    let mut seen = HashSet::new();
-    let mut queue = VecDeque::from([start]);
-    while let Some(n) = queue.pop_front() {
-        for t in successors(scope, n) {
-            if t != "END" && seen.insert(t) {
-                queue.push_back(t);
+/// The successor lists of a scope, built in one pass over its edges (static targets in edge
+/// order, then conditional mapping targets), so graph walks are linear in the graph's size.
+pub struct Adjacency<'s> {
+    targets: HashMap<&'s str, Vec<&'s str>>,
+}
+
+impl<'s> Adjacency<'s> {
+    pub fn of(scope: &'s Scope) -> Self {
+        let mut targets: HashMap<&str, Vec<&str>> = HashMap::new();
+        for (a, b) in &scope.edges {
+            targets.entry(a.as_str()).or_default().push(b.as_str());
+        }
+        for (src, ce) in &scope.conditional_edges {
+            targets.entry(src.as_str()).or_default().extend(ce.mapping.values().map(String::as_str));
+        }
+        Adjacency { targets }
+    }
+
+    pub fn successors(&self, node: &str) -> &[&'s str] {
+        self.targets.get(node).map(Vec::as_slice).unwrap_or_default()
+    }
+
+    pub fn has_outgoing(&self, node: &str) -> bool {
+        !self.successors(node).is_empty()
+    }
+
+    /// Nodes reachable from `start` (not including `start` unless a cycle leads back to it).
+    pub fn forward_from(&self, start: &str) -> HashSet<&'s str> {
+        let mut seen = HashSet::new();
+        let mut queue: VecDeque<&str> = VecDeque::from([start]);
+        while let Some(n) = queue.pop_front() {
+            for &t in self.successors(n) {
+                if t != "END" && seen.insert(t) {
+                    queue.push_back(t);
+                }
             }
         }
+        seen
     }
-    seen
-}
-
-fn has_outgoing(scope: &Scope, node: &str) -> bool {
-    scope.edges.iter().any(|(a, _)| a == node) || scope.conditional_edges.contains_key(node)
 }
 
 fn node_path(prefix: &str, node: &str) -> String {
@@ -98,7 +113,8 @@ impl<'a> Validator<'a> {
                 }
             }
         }
-        let reach = reachable(top);
+        let adjacency = Adjacency::of(top);
+        let reach = adjacency.forward_from("START");
         for (name, node) in &top.nodes {
             if node.kind.is_end() {
                 continue;
@@ -106,7 +122,7 @@ impl<'a> Validator<'a> {
             if !reach.contains(name.as_str()) {
                 self.error("W4", node_path("", name), format!("node '{name}' is not reachable from START"));
             }
-            if !has_outgoing(top, name) {
+            if !adjacency.has_outgoing(name) {
                 self.error(
                     "W5",
                     node_path("", name),
@@ -228,17 +244,18 @@ impl<'a> Validator<'a> {
                 }
             }
         }
-        let reach = reachable(scope);
+        let adjacency = Adjacency::of(scope);
+        let reach = adjacency.forward_from("START");
         for (n, node) in &scope.nodes {
             let path = node_path(&prefix, n);
             if !reach.contains(n.as_str()) {
                 self.error("S2", &path, format!("node '{n}' is not reachable from START"));
             }
             if node.streaming {
-                if has_outgoing(scope, n) {
+                if adjacency.has_outgoing(n) {
                     self.error("S3", &path, format!("streaming node '{n}' must have no outgoing edge or conditional entry (it runs detached; read it with $ref)"));
                 }
-            } else if !has_outgoing(scope, n) {
+            } else if !adjacency.has_outgoing(n) {
                 self.error("S13", &path, format!("node '{n}' has no outgoing edge or conditional_edges entry"));
             }
         }
@@ -316,7 +333,7 @@ impl<'a> Validator<'a> {
                 );
             }
         }
-        self.ordering_rule(scope, &prefix);
+        self.ordering_rule(scope, &adjacency, &prefix);
         self.tool_rules(scope, &prefix);
     }
 
@@ -356,14 +373,15 @@ impl<'a> Validator<'a> {
     }
 
     /// S12: a node that reads a producer must not be able to run before it.
-    fn ordering_rule(&mut self, scope: &Scope, prefix: &str) {
+    fn ordering_rule(&mut self, scope: &Scope, adjacency: &Adjacency<'_>, prefix: &str) {
         let mut preds: HashMap<&str, Vec<&str>> = HashMap::new();
         for n in scope.nodes.keys() {
-            for t in successors(scope, n) {
+            for &t in adjacency.successors(n) {
                 preds.entry(t).or_default().push(n.as_str());
             }
         }
-        let start_targets: HashSet<&str> = successors(scope, "START").into_iter().collect();
+        let start_targets: HashSet<&str> = adjacency.successors("START").iter().copied().collect();
+        let mut descendants: HashMap<&str, HashSet<&str>> = HashMap::new();
         for (n, node) in &scope.nodes {
             let producers: HashSet<&str> = node
                 .inputs
@@ -383,13 +401,14 @@ impl<'a> Validator<'a> {
                     );
                     continue;
                 }
+                let after_p = descendants.entry(p).or_insert_with(|| adjacency.forward_from(p));
                 for source in preds.get(n.as_str()).into_iter().flatten().filter(|s| **s != p) {
-                    if !forward_from(scope, p).contains(source) {
-                        self.error(
+                    if !after_p.contains(source) {
+                        self.issues.push(Issue::error(
                             "S12",
                             path.clone(),
                             format!("'{n}' reads '{p}' but can be reached from '{source}' without '{p}' having run (no join barrier); route through '{p}' first"),
-                        );
+                        ));
                     }
                 }
             }

@@ -501,3 +501,17 @@ async fn invalid_workflow_does_not_run() {
     assert!(log.calls().is_empty());
     assert_eq!(ran.dag()["status"], "invalid");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn script_constants_are_visible_to_functions() {
+    let log = Arc::new(Log::default());
+    let script = "const APPROACH_M = 0.12;\nfn run(ctx, inputs) { #{ height: global::APPROACH_M * 2.0 } }\n";
+    let wf = in_subgraph(
+        json!({"s": {"type": "script", "script": "scripts/consts.rhai"}}),
+        json!([["START", "s"], ["s", "finished"], ["finished", "END"]]),
+        json!({"outputs": {"height": {"$ref": "s.height"}}}),
+    );
+    let ran = run(wf, &[("consts.rhai", script)], &log, opts()).await;
+    assert!(ran.outcome.success, "{}", ran.error());
+    assert_eq!(ran.outcome.outputs["sg"]["height"], gap_core::Value::Float(0.24));
+}
