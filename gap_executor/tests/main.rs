@@ -8,3 +8,4 @@ mod cli_run_graph;
 mod executor_semantics;
 mod trace_layout;
 mod validation;
+mod examples_validate;
