@@ -40,18 +40,11 @@ fn main() -> ExitCode {
         let _ = Cli::command().print_help();
         return ExitCode::from(1);
     };
-    cli::init_logging();
-    let runtime = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
-        Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("error: cannot start the async runtime: {e}");
-            return ExitCode::from(1);
+    cli::main_with(async move {
+        match command {
+            Command::Run(run) => cli::run(run, attach_sim(), ToolRegistry::new()).await,
+            #[cfg(feature = "sim")]
+            Command::Sweep(args) => sweep::run(args).await,
         }
-    };
-    let code = match command {
-        Command::Run(run) => runtime.block_on(cli::run(run, attach_sim(), ToolRegistry::new())),
-        #[cfg(feature = "sim")]
-        Command::Sweep(args) => runtime.block_on(sweep::run(args)),
-    };
-    ExitCode::from(code)
+    })
 }

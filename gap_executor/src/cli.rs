@@ -343,6 +343,19 @@ fn report(args: &RunArgs, outcome: &RunOutcome, trace_dir: Option<&Path>, task_c
     }
 }
 
+/// Sets up logging and a multi-threaded tokio runtime, runs `job` on it and turns its code into
+/// the process exit code (the shared `main` of `run_graph` and `gap`).
+pub fn main_with<F: std::future::Future<Output = u8>>(job: F) -> std::process::ExitCode {
+    init_logging();
+    match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
+        Ok(runtime) => std::process::ExitCode::from(runtime.block_on(job)),
+        Err(e) => {
+            eprintln!("error: cannot start the async runtime: {e}");
+            std::process::ExitCode::from(1)
+        }
+    }
+}
+
 /// Initialises logging to stderr (`GAP_LOG` or `RUST_LOG`, default `warn`).
 pub fn init_logging() {
     let filter = std::env::var("GAP_LOG").or_else(|_| std::env::var("RUST_LOG")).unwrap_or_else(|_| "warn".into());

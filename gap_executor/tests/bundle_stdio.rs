@@ -1,6 +1,5 @@
 //! A Python tool bundle over stdio-msgpack, called from a graph.
 
-use std::path::PathBuf;
 use std::sync::Arc;
 
 use gap_core::{CancellationToken, NdArray, ToolContext, ToolRegistry, Value, ValueMap};
@@ -8,23 +7,7 @@ use gap_executor::ExecutorOptions;
 use gap_executor::bundle::{StdioBundle, read_manifest};
 use serde_json::json;
 
-use crate::support::{Log, in_subgraph, registry, repo_root, run_with};
-
-/// The test bundle, copied so its command uses the project venv's Python (scripts/setup_python.sh).
-fn echo_bundle() -> (tempfile::TempDir, PathBuf) {
-    let python = repo_root().join(".deps/venv/bin/python");
-    assert!(python.is_file(), "{} is missing: run scripts/setup_python.sh", python.display());
-    let src = repo_root().join("gap_executor/tests/bundles/echo-tools");
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().join("echo-tools");
-    std::fs::create_dir(&dir).unwrap();
-    std::fs::copy(src.join("server.py"), dir.join("server.py")).unwrap();
-    let manifest = std::fs::read_to_string(src.join("SKILL.md"))
-        .unwrap()
-        .replace("[python3, server.py]", &format!("[\"{}\", server.py]", python.display()));
-    std::fs::write(dir.join("SKILL.md"), manifest).unwrap();
-    (tmp, dir)
-}
+use crate::support::{Log, echo_bundle, in_subgraph, registry, run_with};
 
 async fn started(reg: &mut ToolRegistry) -> (tempfile::TempDir, Arc<StdioBundle>) {
     let (tmp, dir) = echo_bundle();

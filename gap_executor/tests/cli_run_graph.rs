@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use serde_json::json;
 
-use crate::support::{repo_root, workflow_dir};
+use crate::support::{echo_bundle, workflow_dir};
 
 fn run_graph(args: &[&str], cwd: &Path) -> Output {
     Command::new(env!("CARGO_BIN_EXE_run_graph")).args(args).current_dir(cwd).output().unwrap()
@@ -17,18 +17,8 @@ fn last_line(out: &Output) -> String {
 }
 
 fn echo_bundle_dir() -> (tempfile::TempDir, String) {
-    let python = repo_root().join(".deps/venv/bin/python");
-    let src = repo_root().join("gap_executor/tests/bundles/echo-tools");
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path().join("echo-tools");
-    std::fs::create_dir(&dir).unwrap();
-    std::fs::copy(src.join("server.py"), dir.join("server.py")).unwrap();
-    let manifest = std::fs::read_to_string(src.join("SKILL.md"))
-        .unwrap()
-        .replace("[python3, server.py]", &format!("[\"{}\", server.py]", python.display()));
-    std::fs::write(dir.join("SKILL.md"), manifest).unwrap();
-    let path = dir.display().to_string();
-    (tmp, path)
+    let (tmp, dir) = echo_bundle();
+    (tmp, dir.display().to_string())
 }
 
 fn echo_workflow(tool: &str, inputs: serde_json::Value) -> serde_json::Value {

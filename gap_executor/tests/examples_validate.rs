@@ -15,7 +15,8 @@ fn shipped_examples_validate() {
         if !dir.is_dir() {
             continue;
         }
-        let wf = workflow::load_path(&dir, &Default::default()).unwrap_or_else(|e| panic!("{} does not load:\n{e}", dir.display()));
+        let wf = workflow::load_path(&dir, &Default::default())
+            .unwrap_or_else(|e| panic!("{} does not load:\n{e}", dir.display()));
         let issues = validate(&wf, ValidationContext { registry: None, initial_inputs: &[], check_scripts: true });
         assert!(!issues.has_errors(), "{} is invalid:\n{issues}", dir.display());
         checked += 1;

@@ -5,7 +5,7 @@ mod support;
 
 mod bundle_stdio;
 mod cli_run_graph;
+mod examples_validate;
 mod executor_semantics;
 mod trace_layout;
 mod validation;
-mod examples_validate;

@@ -209,7 +209,23 @@ pub fn in_subgraph(nodes: serde_json::Value, edges: serde_json::Value, extra: se
     })
 }
 
-#[allow(dead_code)]
 pub fn repo_root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap()
+}
+
+/// The Python test bundle, copied so its command uses the project venv's Python
+/// (`scripts/setup_python.sh`). Returns the temp dir (keep it alive) and the bundle directory.
+pub fn echo_bundle() -> (tempfile::TempDir, PathBuf) {
+    let python = repo_root().join(".deps/venv/bin/python");
+    assert!(python.is_file(), "{} is missing: run scripts/setup_python.sh", python.display());
+    let src = repo_root().join("gap_executor/tests/bundles/echo-tools");
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("echo-tools");
+    std::fs::create_dir(&dir).unwrap();
+    std::fs::copy(src.join("server.py"), dir.join("server.py")).unwrap();
+    let manifest = std::fs::read_to_string(src.join("SKILL.md"))
+        .unwrap()
+        .replace("[python3, server.py]", &format!("[\"{}\", server.py]", python.display()));
+    std::fs::write(dir.join("SKILL.md"), manifest).unwrap();
+    (tmp, dir)
 }

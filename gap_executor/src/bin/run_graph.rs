@@ -16,17 +16,9 @@ struct Cli {
 
 fn main() -> ExitCode {
     let args = Cli::parse();
-    cli::init_logging();
-    let runtime = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
-        Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("error: cannot start the async runtime: {e}");
-            return ExitCode::from(1);
-        }
-    };
     #[cfg(feature = "sim")]
     let attach_sim: Option<cli::AttachSim> = Some(gap_connector_sim::attach);
     #[cfg(not(feature = "sim"))]
     let attach_sim: Option<cli::AttachSim> = None;
-    ExitCode::from(runtime.block_on(cli::run(args.run, attach_sim, ToolRegistry::new())))
+    cli::main_with(cli::run(args.run, attach_sim, ToolRegistry::new()))
 }
