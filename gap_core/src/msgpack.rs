@@ -184,6 +184,6 @@ mod tests {
             (bin_key("shape"), M::Array(vec![M::from(2)])),
         ]);
         assert!(from_msgpack(m).is_err());
-        assert!(decode(&[0xc1]).is_err());
+        assert!(decode(&[0x92, 0x01]).is_err(), "a truncated array is an error");
     }
 }
