@@ -3,3 +3,4 @@
 
 mod architecture;
 mod run;
+mod sim_runs;
