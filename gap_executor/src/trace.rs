@@ -494,17 +494,25 @@ struct DagTrace<'a> {
 }
 
 fn write_json(path: &Path, value: &impl serde::Serialize) -> std::io::Result<()> {
+    write_atomic(path, &serde_json::to_vec_pretty(value)?)
+}
+
+/// Writes through a temporary file and a rename, so a reader never sees half a file.
+fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = path.with_extension("json.tmp");
-    fs::write(&tmp, serde_json::to_vec_pretty(value)?)?;
+    fs::write(&tmp, bytes)?;
     fs::rename(tmp, path)
 }
 
 /// Writes `<file>` and `iters/<visit>/<file>`, plus assets; returns asset paths relative to `dir`.
+/// The per-visit copy is written once and never replaced, so it needs no rename.
 fn write_value_files(dir: &Path, visit: u32, file: &str, prefix: &str, value: &Value) -> Vec<String> {
-    let _ = fs::create_dir_all(dir.join("iters").join(format!("{visit:03}")));
-    let summary = summarize(value);
-    let _ = write_json(&dir.join(file), &summary);
-    let _ = write_json(&dir.join("iters").join(format!("{visit:03}")).join(file), &summary);
+    let iter_dir = dir.join("iters").join(format!("{visit:03}"));
+    let _ = fs::create_dir_all(&iter_dir);
+    if let Ok(bytes) = serde_json::to_vec_pretty(&summarize(value)) {
+        let _ = fs::write(iter_dir.join(file), &bytes);
+        let _ = write_atomic(&dir.join(file), &bytes);
+    }
     save_assets(&dir.join("assets"), prefix, value).into_iter().map(|p| format!("assets/{p}")).collect()
 }
 
