@@ -207,7 +207,8 @@ impl ToolRegistry {
     }
 }
 
-fn is_bundle_name(s: &str) -> bool {
+/// Whether `s` is a bundle (namespace) name: lowercase letters and digits in hyphen-separated parts.
+pub fn is_bundle_name(s: &str) -> bool {
     !s.is_empty()
         && s.split('-')
             .all(|part| !part.is_empty() && part.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit()))

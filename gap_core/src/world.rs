@@ -218,6 +218,21 @@ impl World {
         (body.aabb.min[2] - other.aabb.max[2]).abs() <= tol_m && body.aabb.xy_overlaps(&other.aabb)
     }
 
+    /// Strict support test: the bottom sits between `max_penetration_m` below and `tol_m` above
+    /// the support's top, and the centroid lies inside the support's XY extent grown by `tol_xy_m`.
+    pub fn is_on_strict(&self, body: &Body, other: &Body, tol_m: f64, tol_xy_m: f64, max_penetration_m: f64) -> bool {
+        let gap = body.aabb.min[2] - other.aabb.max[2];
+        let c = body.aabb.center();
+        let inside_xy = (0..2).all(|i| c[i] >= other.aabb.min[i] - tol_xy_m && c[i] <= other.aabb.max[i] + tol_xy_m);
+        gap >= -max_penetration_m && gap <= tol_m && inside_xy
+    }
+
+    /// A body that moved at least `min_xy_m` since the episode start and now lies inside `region`.
+    pub fn moved_body_inside(&self, region: &Aabb, min_xy_m: f64) -> Option<&Body> {
+        let moved = self.bodies_displaced(min_xy_m);
+        self.bodies.iter().find(|b| moved.contains(&b.name) && self.body_inside(b, region))
+    }
+
     pub fn is_above(&self, body: &Body, other: &Body, min_clearance_m: f64, require_xy_overlap: bool) -> bool {
         body.aabb.min[2] >= other.aabb.max[2] + min_clearance_m
             && (!require_xy_overlap || body.aabb.xy_overlaps(&other.aabb))
@@ -258,6 +273,23 @@ impl Body {
         ];
         let axis = columns[local_axis.min(2)];
         axis[world_axis.min(2)].abs().clamp(-1.0, 1.0).acos() <= tol_rad
+    }
+
+    /// The XY footprint of the body's bounds: `[min_x, min_y, max_x, max_y]`.
+    pub fn bottom_footprint_xy(&self) -> [f64; 4] {
+        [self.aabb.min[0], self.aabb.min[1], self.aabb.max[0], self.aabb.max[1]]
+    }
+
+    /// The fraction (0..1) of this body's XY footprint that lies over `other`'s footprint.
+    pub fn xy_coverage_over(&self, other: &Body) -> f64 {
+        let [ax0, ay0, ax1, ay1] = self.bottom_footprint_xy();
+        let [bx0, by0, bx1, by1] = other.bottom_footprint_xy();
+        let area = (ax1 - ax0) * (ay1 - ay0);
+        if area <= 0.0 {
+            return 0.0;
+        }
+        let overlap = (ax1.min(bx1) - ax0.max(bx0)).max(0.0) * (ay1.min(by1) - ay0.max(by0)).max(0.0);
+        (overlap / area).clamp(0.0, 1.0)
     }
 
     pub fn distance_to(&self, other: &Body) -> f64 {
@@ -338,6 +370,21 @@ mod tests {
         assert!(w.is_grasped(w.body("bbq_sauce").unwrap()));
         assert_eq!(w.held_body().unwrap().name, "bbq_sauce");
         assert_eq!(w.bodies_displaced(0.05), vec!["ketchup".to_string()]);
+    }
+
+    #[test]
+    fn strict_support_and_coverage() {
+        let mut w = stub_world(&["cup", "plate"], &[]);
+        w.bodies[1].aabb = Aabb { min: [-0.1, -0.1, 0.0], max: [0.1, 0.1, 0.02] };
+        w.bodies[0].aabb = Aabb { min: [0.05, -0.02, 0.021], max: [0.09, 0.02, 0.1] };
+        let (cup, plate) = (&w.bodies[0], &w.bodies[1]);
+        assert!(w.is_on_strict(cup, plate, 0.03, 0.0, 0.005));
+        assert!((cup.xy_coverage_over(plate) - 1.0).abs() < 1e-9);
+        let mut off = cup.clone();
+        off.aabb.min[0] = 0.09;
+        off.aabb.max[0] = 0.13;
+        assert!(!w.is_on_strict(&off, plate, 0.03, 0.0, 0.005), "centroid outside the plate");
+        assert!((off.xy_coverage_over(plate) - 0.25).abs() < 1e-9);
     }
 
     #[test]
