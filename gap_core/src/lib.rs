@@ -45,6 +45,7 @@ pub mod context;
 pub mod error;
 pub mod msgpack;
 pub mod registry;
+pub mod ros;
 pub mod stream;
 pub mod tool;
 pub mod types;

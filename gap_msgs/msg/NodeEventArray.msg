@@ -1,0 +1,13 @@
+# The events of one super-step of a run, published together on /gap/events.
+
+# header.stamp: when the batch was published; header.frame_id is unused (empty).
+std_msgs/Header header
+
+# The run the events belong to.
+string run_id
+
+# Super-step counter of the run, from 0.
+uint32 step
+
+# The events in seq order.
+NodeEvent[] events
