@@ -1,5 +1,6 @@
-//! `gap`: the command line of gap. `gap run` is `run_graph` under one roof with the
-//! subcommands later issues add (skills, tools, check, benchmark, record, viz ...).
+//! `gap`: the command line of gap. `gap run` is `run_graph` under one roof; `gap skills`,
+//! `gap tools` and `gap check` inspect the bundle registries and the tools (docs/skills.md);
+//! later issues add more (benchmark, record, viz ...).
 
 use std::process::ExitCode;
 
@@ -7,8 +8,12 @@ use clap::{CommandFactory, Parser, Subcommand};
 use gap_core::ToolRegistry;
 use gap_executor::cli::{self, AttachSim, RunArgs};
 
+mod check;
+mod skills;
 #[cfg(feature = "sim")]
 mod sweep;
+mod table;
+mod tools;
 
 /// Graph as Policy: LLM-written, inspectable task graphs for robots.
 #[derive(Parser)]
@@ -25,6 +30,14 @@ enum Command {
     /// Runs a workflow over many seeds of a simulator task family, in worker processes.
     #[cfg(feature = "sim")]
     Sweep(sweep::SweepArgs),
+    /// Lists, shows and checks the skill, tool and policy bundles of the registries.
+    #[command(subcommand)]
+    Skills(skills::SkillsCommand),
+    /// Lists and shows the tools a run registers (simulator, bundles).
+    #[command(subcommand)]
+    Tools(tools::ToolsCommand),
+    /// Shows which bundles can run on this machine (GPU, env vars, weights) and why not.
+    Check(skills::RegistryArgs),
 }
 
 fn attach_sim() -> Option<AttachSim> {
@@ -32,6 +45,23 @@ fn attach_sim() -> Option<AttachSim> {
     return Some(gap_connector_sim::attach);
     #[cfg(not(feature = "sim"))]
     return None;
+}
+
+/// `gap skills`; `check` resolves allowed tools against the default simulator's registry.
+async fn skills_command(command: skills::SkillsCommand) -> u8 {
+    let tools = match &command {
+        skills::SkillsCommand::Check(args) => {
+            let source = tools::ToolSourceArgs {
+                sim: tools::DEFAULT_SIM.into(),
+                no_sim: false,
+                tools: vec![],
+                registry: args.clone(),
+            };
+            tools::tool_registry(&source, attach_sim()).await
+        }
+        _ => None,
+    };
+    skills::run(command, tools.as_deref())
 }
 
 fn main() -> ExitCode {
@@ -45,6 +75,9 @@ fn main() -> ExitCode {
             Command::Run(run) => cli::run(run, attach_sim(), ToolRegistry::new()).await,
             #[cfg(feature = "sim")]
             Command::Sweep(args) => sweep::run(args).await,
+            Command::Skills(command) => skills_command(command).await,
+            Command::Tools(command) => tools::run(command, attach_sim()).await,
+            Command::Check(args) => check::run(&args),
         }
     })
 }

@@ -39,6 +39,9 @@ pub struct SweepArgs {
     /// What failing checkpoints do in each trial.
     #[arg(long, default_value = "warn", value_parser = ["off", "warn", "raise"])]
     pub checkpoints: String,
+    /// Skill registry directories passed to every trial (see `gap run --skills`).
+    #[arg(long = "skills", value_name = "PATH")]
+    pub skills: Vec<PathBuf>,
 }
 
 #[derive(Debug, serde::Serialize)]
@@ -86,6 +89,9 @@ pub async fn run(args: SweepArgs) -> u8 {
         cmd.arg("--json").arg("-q").arg("--checkpoints").arg(&args.checkpoints).arg("--trace-dir").arg(&trace);
         for s in &args.set {
             cmd.arg("--set").arg(s);
+        }
+        for s in &args.skills {
+            cmd.arg("--skills").arg(s);
         }
         cmd.stdin(std::process::Stdio::null())
             .stdout(std::process::Stdio::piped())

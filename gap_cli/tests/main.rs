@@ -4,3 +4,4 @@
 mod architecture;
 mod run;
 mod sim_runs;
+mod skills_cli;

@@ -316,7 +316,8 @@ fn main() {
     for shape in &shapes {
         let names: Vec<String> = shape.inputs.keys().cloned().collect();
         // `execute` validates every run; time that part on its own too.
-        let cx = ValidationContext { registry: Some(&registry), initial_inputs: &names, check_scripts: true };
+        let cx =
+            ValidationContext { registry: Some(&registry), initial_inputs: &names, check_scripts: true, skills: None };
         assert!(!validate(&shape.wf, cx).has_errors(), "{} does not validate", shape.name);
         let validation = median(
             (0..reps)

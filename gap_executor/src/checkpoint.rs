@@ -19,7 +19,7 @@
 //! `VerificationFailed`. Without a world snapshot (a real robot) all checkpoints are skipped with
 //! one warning.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -78,26 +78,32 @@ impl CheckpointResult {
 /// The checkpoint evaluator of one run.
 pub struct Checkpoints {
     mode: CheckpointMode,
-    dir: PathBuf,
     world: Option<Arc<dyn WorldSource>>,
     warned_no_world: AtomicBool,
 }
 
 impl Checkpoints {
-    pub fn new(mode: CheckpointMode, dir: PathBuf, world: Option<Arc<dyn WorldSource>>) -> Self {
-        Checkpoints { mode, dir, world, warned_no_world: AtomicBool::new(false) }
+    pub fn new(mode: CheckpointMode, world: Option<Arc<dyn WorldSource>>) -> Self {
+        Checkpoints { mode, world, warned_no_world: AtomicBool::new(false) }
     }
 
     pub fn mode(&self) -> CheckpointMode {
         self.mode
     }
 
-    /// Evaluates the checkpoints of `subgraph` against one snapshot.
-    pub async fn evaluate(&self, subgraph: &str, outputs: &ValueMap, trace: &Trace) -> Vec<CheckpointResult> {
+    /// Evaluates the checkpoints of `subgraph` (the sidecar `<dir>/<subgraph>.rhai`) against one
+    /// snapshot.
+    pub async fn evaluate(
+        &self,
+        subgraph: &str,
+        dir: &Path,
+        outputs: &ValueMap,
+        trace: &Trace,
+    ) -> Vec<CheckpointResult> {
         if self.mode == CheckpointMode::Off {
             return vec![];
         }
-        let file = self.dir.join(format!("{subgraph}.rhai"));
+        let file = dir.join(format!("{subgraph}.rhai"));
         if !file.is_file() {
             return vec![];
         }

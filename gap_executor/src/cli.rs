@@ -16,6 +16,8 @@ use indexmap::IndexMap;
 use crate::bundle::{StdioBundle, read_manifest};
 use crate::checkpoint::CheckpointMode;
 use crate::schedule::{Executor, ExecutorOptions, RunOutcome};
+use crate::skills::SkillRegistry;
+use crate::skills::refs::{inline_skill_refs, skill_ref};
 use crate::trace::{Event, RunObserver, Trace};
 use crate::validate::{ValidationContext, validate};
 use crate::workflow::{self, Workflow};
@@ -31,6 +33,10 @@ pub struct RunArgs {
     /// Fills a `{{key}}` placeholder of the workflow file.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// A skill registry directory (with `skills/`, `tools/`, `policies/`); repeatable. Replaces
+    /// `GAP_SKILLS_PATH`, the user registries and the shipped `skills/` (see docs/skills.md).
+    #[arg(long = "skills", value_name = "PATH")]
+    pub skills: Vec<PathBuf>,
     /// Loads a stdio-msgpack tool bundle directory (repeatable).
     #[arg(long = "tools", value_name = "DIR")]
     pub tools: Vec<PathBuf>,
@@ -131,11 +137,45 @@ impl RunObserver for ConsoleObserver {
     }
 }
 
-/// Loads the workflow with its placeholders.
-pub fn load(args: &RunArgs) -> Result<Workflow, CliError> {
+/// Loads the workflow with its placeholders and inlines its `skill:` references.
+pub fn load(args: &RunArgs) -> Result<(Workflow, Option<Arc<SkillRegistry>>), CliError> {
     let placeholders = parse_pairs(&args.set, "--set")?;
-    workflow::load_path(&args.workflow, &placeholders)
-        .map_err(|issues| CliError::Failed(format!("{} is invalid:\n{issues}", args.workflow.display())))
+    let invalid =
+        |issues: crate::Issues| CliError::Failed(format!("{} is invalid:\n{issues}", args.workflow.display()));
+    let mut wf = workflow::load_path(&args.workflow, &placeholders).map_err(invalid)?;
+    let skills = skill_registry(&args.skills, uses_skill_refs(&wf))?;
+    if let Some(skills) = &skills {
+        let issues = inline_skill_refs(&mut wf, skills);
+        if issues.has_errors() {
+            return Err(invalid(issues));
+        }
+    }
+    Ok((wf, skills))
+}
+
+fn uses_skill_refs(wf: &Workflow) -> bool {
+    wf.top
+        .nodes
+        .values()
+        .any(|n| matches!(&n.kind, workflow::NodeKind::Subgraph { subgraph } if skill_ref(subgraph).is_some()))
+}
+
+/// The skill registry of a run. A discovery error fails the run only when the workflow needs
+/// skills (`needed`); otherwise it is a warning and the run goes on without one.
+fn skill_registry(flags: &[PathBuf], needed: bool) -> Result<Option<Arc<SkillRegistry>>, CliError> {
+    match SkillRegistry::from_env(flags) {
+        Ok(reg) => {
+            for w in &reg.warnings {
+                tracing::warn!("{w}");
+            }
+            Ok(Some(Arc::new(reg)))
+        }
+        Err(e) if needed => Err(CliError::Failed(format!("skill registry: {e}"))),
+        Err(e) => {
+            tracing::warn!("skill registry: {e}");
+            Ok(None)
+        }
+    }
 }
 
 /// Everything a run needs besides the workflow: tools, bundles, a world source.
@@ -146,12 +186,19 @@ pub struct Setup {
 }
 
 /// Builds the registry: the simulator (if `--sim`), then every `--tools` bundle.
-pub async fn setup(
-    args: &RunArgs,
+pub async fn setup(args: &RunArgs, attach_sim: Option<AttachSim>, registry: ToolRegistry) -> Result<Setup, CliError> {
+    build_registry(args.sim.as_deref(), &args.tools, attach_sim, registry).await
+}
+
+/// [`setup`] from its parts: a `--sim` spec and `--tools` bundle directories (also used by
+/// `gap tools list`).
+pub async fn build_registry(
+    sim: Option<&str>,
+    tools: &[PathBuf],
     attach_sim: Option<AttachSim>,
     mut registry: ToolRegistry,
 ) -> Result<Setup, CliError> {
-    let world = match &args.sim {
+    let world = match sim {
         Some(spec) => {
             let attach = attach_sim.ok_or_else(|| {
                 CliError::Usage(
@@ -163,7 +210,7 @@ pub async fn setup(
         None => None,
     };
     let mut bundles = Vec::new();
-    for dir in &args.tools {
+    for dir in tools {
         let manifest = read_manifest(dir).map_err(|e| CliError::Failed(e.to_string()))?;
         let bundle = StdioBundle::start(&manifest).await.map_err(|e| CliError::Failed(e.to_string()))?;
         bundle.register(&mut registry).map_err(|e| CliError::Failed(e.to_string()))?;
@@ -195,12 +242,12 @@ pub async fn run(args: RunArgs, attach_sim: Option<AttachSim>, registry: ToolReg
 async fn run_inner(args: &RunArgs, attach_sim: Option<AttachSim>, registry: ToolRegistry) -> Result<u8, CliError> {
     let mode: CheckpointMode = args.checkpoints.parse().map_err(CliError::Usage)?;
     let inputs = parse_inputs(&args.inputs)?;
-    let wf = load(args)?;
+    let (wf, skills) = load(args)?;
     let setup = setup(args, attach_sim, registry).await?;
     let code = if args.validate_only {
-        validate_only(args, &wf, &setup, &inputs)
+        validate_only(args, &wf, &setup, &inputs, skills.as_deref())
     } else {
-        execute(args, wf, &setup, inputs, mode).await
+        execute(args, wf, &setup, inputs, mode, skills).await
     };
     for b in &setup.bundles {
         b.shutdown().await;
@@ -208,11 +255,17 @@ async fn run_inner(args: &RunArgs, attach_sim: Option<AttachSim>, registry: Tool
     code
 }
 
-fn validate_only(args: &RunArgs, wf: &Workflow, setup: &Setup, inputs: &ValueMap) -> Result<u8, CliError> {
+fn validate_only(
+    args: &RunArgs,
+    wf: &Workflow,
+    setup: &Setup,
+    inputs: &ValueMap,
+    skills: Option<&SkillRegistry>,
+) -> Result<u8, CliError> {
     let names: Vec<String> = inputs.keys().cloned().collect();
     let issues = validate(
         wf,
-        ValidationContext { registry: Some(&setup.registry), initial_inputs: &names, check_scripts: true },
+        ValidationContext { registry: Some(&setup.registry), initial_inputs: &names, check_scripts: true, skills },
     );
     if !issues.0.is_empty() {
         eprintln!("{issues}");
@@ -245,6 +298,7 @@ async fn execute(
     setup: &Setup,
     inputs: ValueMap,
     mode: CheckpointMode,
+    skills: Option<Arc<SkillRegistry>>,
 ) -> Result<u8, CliError> {
     let observers: Vec<Arc<dyn RunObserver>> = if args.quiet { vec![] } else { vec![Arc::new(ConsoleObserver)] };
     let trace_dir = (!args.no_trace).then(|| args.trace_dir.clone().unwrap_or_else(default_trace_dir));
@@ -254,7 +308,7 @@ async fn execute(
         None => Trace::in_memory(observers),
     };
     let trace = Arc::new(trace);
-    let options = ExecutorOptions { checkpoints: mode, ..ExecutorOptions::from_env(|k| std::env::var(k).ok()) };
+    let options = ExecutorOptions { checkpoints: mode, skills, ..ExecutorOptions::from_env(|k| std::env::var(k).ok()) };
     let executor = Executor::with_world(setup.registry.clone(), options, setup.world.clone());
     let cancel = CancellationToken::new();
     let ctrl_c = tokio::spawn(watch_ctrl_c(cancel.clone(), trace.clone()));

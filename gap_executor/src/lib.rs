@@ -4,7 +4,8 @@
 //! every rule with a code), and runs it in super-steps ([`schedule`]) against a
 //! [`gap_core::ToolRegistry`]. Scripts and routers run sandboxed Rhai ([`script`]);
 //! postconditions are checked on world snapshots ([`checkpoint`]); out-of-process tool bundles
-//! speak stdio-msgpack ([`bundle`]); every run leaves a trace ([`trace`]). The `run_graph` binary
+//! speak stdio-msgpack ([`bundle`]); skill bundles are discovered and `skill:` references
+//! inlined by [`skills`]; every run leaves a trace ([`trace`]). The `run_graph` binary
 //! and `gap run` share [`cli`].
 //!
 //! It is not a connector: it never depends on the simulator or a robot. Connectors register
@@ -35,6 +36,7 @@ pub mod issue;
 pub mod resolve;
 pub mod schedule;
 pub mod script;
+pub mod skills;
 pub mod stream;
 pub mod template;
 pub mod trace;

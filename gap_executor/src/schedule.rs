@@ -57,6 +57,9 @@ pub struct ExecutorOptions {
     pub default_node_timeout: Option<Duration>,
     /// Per-run guard limits (over `GAP_MAX_*`).
     pub guard_limits: GuardLimits,
+    /// The skill registry the workflow's `skill:` references were resolved with; the
+    /// pre-run validation then checks the skill contracts (S4, SK1).
+    pub skills: Option<Arc<crate::skills::SkillRegistry>>,
 }
 
 impl Default for ExecutorOptions {
@@ -70,6 +73,7 @@ impl Default for ExecutorOptions {
             script_limits: ScriptLimits::default(),
             default_node_timeout: None,
             guard_limits: GuardLimits::default(),
+            skills: None,
         }
     }
 }
@@ -159,8 +163,13 @@ impl Executor {
         registry.reset_guard_counters();
         registry.set_limits(safety_limits(&wf.meta).or(self.inner.options.guard_limits));
         let names: Vec<String> = inputs.keys().cloned().collect();
-        let issues =
-            validate(&wf, ValidationContext { registry: Some(registry), initial_inputs: &names, check_scripts: true });
+        let cx = ValidationContext {
+            registry: Some(registry),
+            initial_inputs: &names,
+            check_scripts: true,
+            skills: self.inner.options.skills.as_deref(),
+        };
+        let issues = validate(&wf, cx);
         for w in issues.warnings() {
             tracing::warn!("{w}");
         }
@@ -183,8 +192,7 @@ impl Executor {
         } else {
             (None, None)
         };
-        let checkpoints =
-            Checkpoints::new(self.inner.options.checkpoints, wf.dir.join("checkpoints"), self.inner.world.clone());
+        let checkpoints = Checkpoints::new(self.inner.options.checkpoints, self.inner.world.clone());
         let run = Arc::new(Run {
             inner: self.inner.clone(),
             wf: wf.clone(),
@@ -809,11 +817,11 @@ async fn node_body(
         }
         NodeKind::Script { script } => {
             let ctx = node_context(&run, &trace_id, cancel);
-            Ok(NodeOutput::Value(Value::Map(run_script(&run, script, ctx, inputs).await?)))
+            Ok(NodeOutput::Value(Value::Map(run_script(&run, &id, script, ctx, inputs).await?)))
         }
         NodeKind::Router { script } => {
             let ctx = node_context(&run, &trace_id, cancel);
-            let mut out = run_script(&run, script, ctx, inputs).await?;
+            let mut out = run_script(&run, &id, script, ctx, inputs).await?;
             match out.swap_remove("route") {
                 Some(Value::Str(s)) => Ok(NodeOutput::Value(Value::Str(s))),
                 Some(Value::List(entries)) => Ok(NodeOutput::Send(send_entries(&name, entries)?)),
@@ -847,8 +855,18 @@ fn send_entries(router: &str, entries: Vec<Value>) -> Result<Vec<(String, ValueM
         .collect()
 }
 
-async fn run_script(run: &Arc<Run>, script: &str, ctx: ToolContext, inputs: ValueMap) -> Result<ValueMap, ExecError> {
-    let file: PathBuf = run.wf.dir.join(script);
+async fn run_script(
+    run: &Arc<Run>,
+    id: &ScopeId,
+    script: &str,
+    ctx: ToolContext,
+    inputs: ValueMap,
+) -> Result<ValueMap, ExecError> {
+    let subgraph = match id {
+        ScopeId::Top => None,
+        ScopeId::Sub(name) => Some(name.as_str()),
+    };
+    let file: PathBuf = run.wf.scope_dir(subgraph).join(script);
     let run2 = run.clone();
     let script_name = script.to_string();
     let handle = tokio::runtime::Handle::current();
@@ -928,7 +946,7 @@ async fn run_subgraph(run: &Arc<Run>, name: &str, cancel: CancellationToken) -> 
         cross.insert(name.to_string(), bound.clone());
     }
     if !error_path {
-        let results = run.checkpoints.evaluate(name, &bound, &run.trace).await;
+        let results = run.checkpoints.evaluate(name, &run.wf.checkpoints_dir(name), &bound, &run.trace).await;
         let failed: Vec<String> = results.iter().filter(|r| !r.passed).map(|r| r.describe()).collect();
         run.checkpoint_results.lock().unwrap_or_else(|p| p.into_inner()).extend(results);
         if !failed.is_empty() {
@@ -1008,7 +1026,7 @@ async fn spawn_streaming(
             .with_publisher(slot.clone());
         let result = match &node.kind {
             NodeKind::Tool { tool } => run2.inner.registry.call(ctx, tool, inputs).await.map_err(ExecError::from),
-            NodeKind::Script { script } => run_script(&run2, script, ctx, inputs).await.map(Value::Map),
+            NodeKind::Script { script } => run_script(&run2, &id, script, ctx, inputs).await.map(Value::Map),
             _ => Err(ExecError::pipeline("only tool and script nodes stream")),
         };
         let _ = (&id, &name2);

@@ -2,7 +2,8 @@
 //!
 //! [`validate`] returns every [`Issue`] it finds; the executor refuses to run a workflow with any
 //! error and logs the warnings. Rule codes: `W*` workflow level, `S*` subgraph level, `T*` tool
-//! arguments against the registry's schemas, `R*` scripts. `docs/validation.md` lists them all.
+//! arguments against the registry's schemas, `R*` scripts, `K*` skill references; `SK1` checks
+//! exits against a skill bundle's contract. `docs/validation.md` lists them all.
 
 use std::collections::{HashMap, HashSet, VecDeque};
 
@@ -10,6 +11,8 @@ use gap_core::ToolRegistry;
 use gap_core::types::is_known_type;
 
 use crate::issue::{Issue, Issues};
+use crate::skills::refs::skill_ref;
+use crate::skills::{BundleKind, SkillRegistry};
 use crate::workflow::{Input, NodeKind, Scope, SubgraphDef, Workflow};
 
 /// What the validator may consult besides the workflow.
@@ -21,6 +24,8 @@ pub struct ValidationContext<'a> {
     pub initial_inputs: &'a [String],
     /// Whether to compile scripts and check their entry points (R1–R3).
     pub check_scripts: bool,
+    /// Bundles for `skill:` references (K1) and the skill contracts (S4, SK1).
+    pub skills: Option<&'a SkillRegistry>,
 }
 
 /// Validates `wf`, returning all issues (errors and warnings).
@@ -150,6 +155,10 @@ impl<'a> Validator<'a> {
             if let NodeKind::Subgraph { subgraph } = &node.kind
                 && !self.wf.subgraphs.contains_key(subgraph)
             {
+                if let Some(skill) = skill_ref(subgraph) {
+                    self.unknown_skill(name, skill);
+                    continue;
+                }
                 let hint = gap_core::tool::closest(subgraph, self.wf.subgraphs.keys().map(String::as_str))
                     .map(|s| format!(" (did you mean '{s}'?)"))
                     .unwrap_or_default();
@@ -161,6 +170,7 @@ impl<'a> Validator<'a> {
             }
         }
         self.producer_rule(&reach);
+        self.exit_mapping_rule();
         if !top.nodes.values().any(|n| n.kind.is_end()) {
             self.error(
                 "W9",
@@ -170,6 +180,7 @@ impl<'a> Validator<'a> {
         }
         self.ref_rules(top, "", None);
         self.tool_rules(top, "");
+        self.streaming_contract_rule(top, "");
     }
 
     /// W8: every declared input of every reachable subgraph has a producer.
@@ -206,6 +217,97 @@ impl<'a> Validator<'a> {
                         format!("input '{input}' has no producer: no reachable subgraph declares an output named '{input}' (or pass it with --inputs {input}=...)"),
                     );
                 }
+            }
+        }
+    }
+
+    /// K1: a `skill:` reference that no registry resolves.
+    fn unknown_skill(&mut self, node: &str, skill: &str) {
+        let path = format!("nodes.{node}.ref");
+        let Some(skills) = self.cx.skills else {
+            self.error("K1", path, format!("skill '{skill}' cannot be resolved: no skill registry was given"));
+            return;
+        };
+        let message = if let Some(f) = skills.failure(skill) {
+            format!("skill '{skill}' could not be loaded: {}", f.error)
+        } else if let Some(b) = skills.get(skill).filter(|b| b.kind != BundleKind::Skill) {
+            format!("'{skill}' is a {} bundle, not a skill; only skills ship a subgraph", b.kind.as_str())
+        } else {
+            let skill_names = skills.bundles().filter(|b| b.kind == BundleKind::Skill).map(|b| b.name.as_str());
+            let hint = gap_core::tool::closest(skill, skill_names)
+                .map(|s| format!(" (did you mean 'skill:{s}'?)"))
+                .unwrap_or_default();
+            format!("skill '{skill}' is not in any registry{hint}; searched {}", skills.describe_roots())
+        };
+        self.error("K1", path, message);
+    }
+
+    /// W10: every exit a subgraph can take (success values and `on_error`) is in the mapping of
+    /// the parent's conditional edge on `exit`.
+    fn exit_mapping_rule(&mut self) {
+        for (node, ce) in &self.wf.top.conditional_edges {
+            let Some(NodeKind::Subgraph { subgraph }) = self.wf.top.nodes.get(node).map(|n| &n.kind) else { continue };
+            let Some(sg) = self.wf.subgraphs.get(subgraph) else { continue };
+            if ce.router_field.as_deref() != Some("exit") {
+                continue;
+            }
+            let exits = sg.exit.success_values.iter().chain(sg.on_error.iter());
+            let missing: Vec<&String> = exits.filter(|v| !ce.mapping.contains_key(*v)).collect();
+            for value in missing {
+                self.issues.push(Issue::error(
+                    "W10",
+                    format!("conditional_edges.{node}.mapping"),
+                    format!("subgraph '{subgraph}' can exit with '{value}', which this mapping does not route; add \"{value}\": \"<node>\""),
+                ));
+            }
+        }
+    }
+
+    /// SK1: a subgraph's exit values against its skill bundle's `exit_conditions`.
+    fn skill_exit_rule(&mut self, prefix: &str, sg: &SubgraphDef) {
+        let Some(bundle) = self.cx.skills.and_then(|s| s.get(&sg.skill)) else { return };
+        let declared = &bundle.gap.exit_conditions;
+        if declared.is_empty() {
+            return;
+        }
+        let known = declared.keys().map(String::as_str).collect::<Vec<_>>().join(", ");
+        for (i, value) in sg.exit.success_values.iter().enumerate() {
+            if declared.contains_key(value) {
+                continue;
+            }
+            let path = format!("{prefix}exit.success_values.{i}");
+            let message = format!("exit '{value}' is not among skill '{}' exit_conditions ({known})", bundle.name);
+            if sg.exit.router_field.is_some() {
+                self.error("SK1", path, message);
+            } else {
+                self.warning("SK1", path, message);
+            }
+        }
+        if let Some(on_error) = sg.on_error.as_ref().filter(|v| !declared.contains_key(*v)) {
+            self.warning(
+                "SK1",
+                format!("{prefix}on_error"),
+                format!("on_error '{on_error}' is not among skill '{}' exit_conditions ({known})", bundle.name),
+            );
+        }
+    }
+
+    /// S4: a tool node calling a registered bundle's `run` streams exactly when the bundle does.
+    fn streaming_contract_rule(&mut self, scope: &Scope, prefix: &str) {
+        let Some(skills) = self.cx.skills else { return };
+        for (n, node) in &scope.nodes {
+            let NodeKind::Tool { tool } = &node.kind else { continue };
+            let name = tool.strip_suffix(".run").unwrap_or(tool);
+            let Some(bundle) = skills.get(name) else { continue };
+            if bundle.gap.streaming != node.streaming {
+                self.error(
+                    "S4",
+                    format!("{prefix}nodes.{n}.streaming"),
+                    format!(
+                        "'{tool}' is bundle '{name}', whose streaming contract is {}; set \"streaming\": {}",
+                        bundle.gap.streaming, bundle.gap.streaming
+                    ),
+                );
             }
         }
     }
@@ -335,6 +437,8 @@ impl<'a> Validator<'a> {
         }
         self.ordering_rule(scope, &adjacency, &prefix);
         self.tool_rules(scope, &prefix);
+        self.streaming_contract_rule(scope, &prefix);
+        self.skill_exit_rule(&prefix, sg);
     }
 
     /// S5 (and the top-level analogue): every `$ref` head is a node of the scope or `in.<input>`.
@@ -461,18 +565,18 @@ impl<'a> Validator<'a> {
 
     /// R1–R3: scripts exist, compile, and define `run`.
     fn script_rules(&mut self) {
-        let scopes = std::iter::once(("".to_string(), &self.wf.top))
-            .chain(self.wf.subgraphs.iter().map(|(n, sg)| (format!("subgraphs.{n}."), &sg.scope)));
+        let scopes = std::iter::once(("".to_string(), None, &self.wf.top))
+            .chain(self.wf.subgraphs.iter().map(|(n, sg)| (format!("subgraphs.{n}."), Some(n.as_str()), &sg.scope)));
         let mut found = Vec::new();
-        for (prefix, scope) in scopes {
+        for (prefix, sg, scope) in scopes {
             for (n, node) in &scope.nodes {
                 if let NodeKind::Script { script } | NodeKind::Router { script } = &node.kind {
-                    found.push((format!("{prefix}nodes.{n}.script"), script.clone()));
+                    found.push((format!("{prefix}nodes.{n}.script"), self.wf.scope_dir(sg), script.clone()));
                 }
             }
         }
-        for (path, script) in found {
-            if let Err(issue) = crate::script::check_script(&self.wf.dir, &script, &path) {
+        for (path, dir, script) in found {
+            if let Err(issue) = crate::script::check_script(dir, &script, &path) {
                 self.issues.push(issue);
             }
         }

@@ -31,6 +31,18 @@ pub struct Workflow {
     pub source: J,
 }
 
+impl Workflow {
+    /// The directory scripts of `subgraph` (or of the top level, `None`) resolve against.
+    pub fn scope_dir(&self, subgraph: Option<&str>) -> &Path {
+        subgraph.and_then(|s| self.subgraphs.get(s)).and_then(|sg| sg.dir.as_deref()).unwrap_or(&self.dir)
+    }
+
+    /// The `checkpoints/` directory for `subgraph`'s sidecar.
+    pub fn checkpoints_dir(&self, subgraph: &str) -> PathBuf {
+        self.scope_dir(Some(subgraph)).join("checkpoints")
+    }
+}
+
 /// Nodes and edges of one scope (the top level or one subgraph).
 #[derive(Clone, Debug, Default)]
 pub struct Scope {
@@ -58,6 +70,9 @@ pub struct SubgraphDef {
     pub exit: Exit,
     pub on_error: Option<String>,
     pub stage: Option<String>,
+    /// Where this subgraph's scripts and `checkpoints/` resolve: `None` for the workflow
+    /// directory, a skill bundle's directory for a subgraph inlined from `skill:<name>`.
+    pub dir: Option<PathBuf>,
 }
 
 #[derive(Clone, Debug)]
@@ -274,6 +289,30 @@ pub fn load_value(json: J, dir: PathBuf) -> Result<Workflow, Issues> {
     }
 }
 
+/// Loads one subgraph definition (the value of a `subgraphs.<name>` entry) from a JSON or
+/// YAML file, as a skill bundle ships it. Issue paths start with `path_prefix`.
+pub fn load_subgraph_file(file: &Path, path_prefix: &str) -> Result<SubgraphDef, Issues> {
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| Issues::one(Issue::error("L1", path_prefix, format!("cannot read {}: {e}", file.display()))))?;
+    let is_yaml = matches!(file.extension().and_then(|e| e.to_str()), Some("yaml" | "yml"));
+    let parsed: Result<J, String> = if is_yaml {
+        serde_yaml_ng::from_str(&text).map_err(|e| e.to_string())
+    } else {
+        serde_json::from_str(&text).map_err(|e| e.to_string())
+    };
+    let json = parsed
+        .map_err(|e| Issues::one(Issue::error("L1", path_prefix, format!("{} does not parse: {e}", file.display()))))?;
+    let mut loader = Loader { issues: Vec::new() };
+    let sg = loader.subgraph(&json, path_prefix);
+    match sg {
+        Some(sg) if loader.issues.is_empty() => Ok(sg),
+        _ if loader.issues.is_empty() => {
+            Err(Issues::one(Issue::error("L1", path_prefix, "subgraph could not be loaded")))
+        }
+        _ => Err(Issues(loader.issues)),
+    }
+}
+
 struct Loader {
     issues: Vec<Issue>,
 }
@@ -421,7 +460,7 @@ impl Loader {
         };
         let on_error = obj.get("on_error").and_then(|v| self.string(v, &join(path, "on_error")));
         let stage = obj.get("stage").and_then(|v| self.string(v, &join(path, "stage")));
-        Some(SubgraphDef { skill, inputs, outputs, scope: scope?, exit: exit?, on_error, stage })
+        Some(SubgraphDef { skill, inputs, outputs, scope: scope?, exit: exit?, on_error, stage, dir: None })
     }
 
     fn exit(&mut self, j: &J, path: &str) -> Option<Exit> {

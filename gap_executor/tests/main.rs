@@ -7,5 +7,6 @@ mod bundle_stdio;
 mod cli_run_graph;
 mod examples_validate;
 mod executor_semantics;
+mod skill_refs;
 mod trace_layout;
 mod validation;

@@ -105,7 +105,7 @@ fn registry() -> ToolRegistry {
 }
 
 fn context(registry: &ToolRegistry) -> ValidationContext<'_> {
-    ValidationContext { registry: Some(registry), initial_inputs: &[], check_scripts: true }
+    ValidationContext { registry: Some(registry), initial_inputs: &[], check_scripts: true, skills: None }
 }
 
 /// Loads and validates: the loader's issues when it refuses the text, else the validator's.
@@ -123,11 +123,12 @@ fn check_file(file: &Path, cx: ValidationContext<'_>) -> Issues {
     }
 }
 
-/// Every rule code the loader and validator emit (S4 is not implemented: there is no skill
-/// registry yet; SK1–SK4 likewise).
-const ALL_CODES: [&str; 36] = [
-    "L1", "L2", "L3", "L4", "L5", "L6", "L7", "L8", "L9", "W1", "W2", "W3", "W4", "W5", "W6", "W7", "W8", "W9", "S1",
-    "S2", "S3", "S5", "S6", "S7", "S8", "S9", "S10", "S11", "S12", "S13", "S14", "T1", "T2", "R1", "R2", "R3",
+/// Every rule code the loader and validator emit without a skill registry. S4, SK1 and K2 need
+/// one and are tested in `skill_refs.rs`; SK2–SK4 are not implemented.
+const ALL_CODES: [&str; 38] = [
+    "L1", "L2", "L3", "L4", "L5", "L6", "L7", "L8", "L9", "W1", "W2", "W3", "W4", "W5", "W6", "W7", "W8", "W9", "W10",
+    "S1", "S2", "S3", "S5", "S6", "S7", "S8", "S9", "S10", "S11", "S12", "S13", "S14", "T1", "T2", "R1", "R2", "R3",
+    "K1",
 ];
 
 /// `(file under invalid/, code, path of the issue)`. An empty path is the file itself.
@@ -195,6 +196,8 @@ const CASES: &[(&str, &str, &str)] = &[
     ("W7_unknown_subgraph.json", "W7", "nodes.work.ref"),
     ("W8_no_producer.json", "W8", "subgraphs.work_sg.inputs.target"),
     ("W9_no_end_node.json", "W9", "nodes"),
+    ("W10_unmapped_exit.json", "W10", "conditional_edges.work.mapping"),
+    ("K1_unknown_skill.json", "K1", "nodes.work.ref"),
     ("S1_no_start_edge.json", "S1", "subgraphs.work_sg.edges"),
     ("S2_unreachable_node.json", "S2", "subgraphs.work_sg.nodes.spare"),
     ("S3_streaming_with_edge.json", "S3", "subgraphs.work_sg.nodes.watch"),
