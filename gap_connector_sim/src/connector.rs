@@ -279,6 +279,11 @@ impl SimConnector {
         Ok(SimConnector { handle: SimHandle { jobs, task }, spec })
     }
 
+    /// The job channel to the simulator thread (the ROS driver steps the sim through it).
+    pub(crate) fn handle(&self) -> &SimHandle {
+        &self.handle
+    }
+
     /// The spec the connector was started with.
     pub fn spec(&self) -> &SimSpec {
         &self.spec

@@ -22,6 +22,9 @@
 //! [`SimConnector::world_source`] feeds checkpoints ([`world_view`]). The executor never depends
 //! on this crate. [`kinematics`] is usable on its own (URDF FK/IK with nalgebra).
 //!
+//! As a ROS 2 driver: [`ros::run_driver`] (binary `sim_node`) publishes `/joint_states`, camera
+//! images, `/tf`, `/clock` and serves FollowJointTrajectory / GripperCommand like ros2_control.
+//!
 //! Conventions: SI units, radians, world frame = robot base frame (z up, table top at z = 0),
 //! quaternions **wxyz**, camera poses camera-to-world in the OpenCV optical convention.
 //! Needs libmujoco 3.17.0 from `scripts/setup_mujoco.sh`.
@@ -35,6 +38,7 @@ pub mod error;
 pub mod kinematics;
 pub mod perception;
 pub mod pose;
+pub mod ros;
 pub mod scene;
 pub mod sim;
 pub mod task;

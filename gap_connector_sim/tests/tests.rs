@@ -6,6 +6,7 @@ mod graph_run;
 mod perception;
 mod pick_place_graph;
 mod rig;
+mod ros_node;
 
 use gap_connector_sim::kinematics::ARM_DOF;
 use gap_connector_sim::{RenderRequest, Sim, SimConfig, SimError};

@@ -9,10 +9,10 @@
 //!   the standard Jazzy definitions gap uses under `interfaces/<pkg>/msg|action/` (Time,
 //!   Duration, Header, Point, Vector3, Quaternion, Pose(Stamped), Transform(Stamped), Twist,
 //!   Image, CameraInfo, RegionOfInterest, JointState, JointTrajectory(+Point), the multi-DOF
-//!   trajectory types, control_msgs FollowJointTrajectory and GripperCommand, TFMessage, Log);
+//!   trajectory types, control_msgs FollowJointTrajectory and GripperCommand, TFMessage, Log, Clock);
 //! - plain Rust serde types for each, one module per ROS package ([`builtin_interfaces`],
 //!   [`std_msgs`], [`geometry_msgs`], [`sensor_msgs`], [`trajectory_msgs`], [`control_msgs`],
-//!   [`tf2_msgs`], [`rcl_interfaces`], and [`gap`] for ours), fields in `.msg` order, each with
+//!   [`tf2_msgs`], [`rcl_interfaces`], [`rosgraph_msgs`], and [`gap`] for ours), fields in `.msg` order, each with
 //!   its ROS type name and text through [`Message`] (what an MCAP recorder writes as schema);
 //! - [`cdr`]: the CDR encoding ROS 2 puts on the wire and in bags (`to_vec`, `from_slice`);
 //! - [`msg_text`]: a small parser of interface text.
@@ -33,6 +33,7 @@ pub mod control_msgs;
 pub mod gap;
 pub mod geometry_msgs;
 pub mod rcl_interfaces;
+pub mod rosgraph_msgs;
 pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod tf2_msgs;

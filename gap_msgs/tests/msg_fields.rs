@@ -59,6 +59,7 @@ pub fn entries() -> Vec<Entry> {
         entry::<<control_msgs::action::GripperCommand as Action>::Feedback>(),
         entry::<tf2_msgs::TFMessage>(),
         entry::<rcl_interfaces::Log>(),
+        entry::<rosgraph_msgs::Clock>(),
         entry::<gap::ToolInfo>(),
         entry::<gap::ToolCatalog>(),
         entry::<gap::NodeEvent>(),

@@ -1,0 +1,341 @@
+//! `sim_node` as a separate process, seen from another ROS 2 participant (ros2-client here, the
+//! Python `cyclonedds` package in `python_cyclonedds_peer_reads_joint_states_and_images`).
+//!
+//! Each test runs its own `sim_node` on its own `ROS_DOMAIN_ID`, so tests do not hear each other.
+
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU16, Ordering};
+use std::time::{Duration, Instant};
+
+use gap_connector_sim::ros::Wire;
+use gap_msgs::control_msgs::{
+    FollowJointTrajectoryFeedback, FollowJointTrajectoryGoal, FollowJointTrajectoryResult, GripperCommand,
+    GripperCommandFeedback, GripperCommandGoal, GripperCommandResult,
+};
+use gap_msgs::sensor_msgs::{CameraInfo, Image, JointState};
+use gap_msgs::tf2_msgs::TFMessage;
+use gap_msgs::trajectory_msgs::JointTrajectoryPoint;
+use ros2_client::action::{ActionClientQosPolicies, GoalStatusEnum};
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{
+    ActionClient, ActionTypeName, Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions,
+    QosProfile, ServiceMapping, Subscription,
+};
+
+static NEXT_DOMAIN: AtomicU16 = AtomicU16::new(0);
+
+/// A domain id no other test of this run uses (and unlikely to collide with a parallel run).
+fn fresh_domain() -> u16 {
+    let base = 20 + (std::process::id() % 40) as u16 * 5;
+    base + NEXT_DOMAIN.fetch_add(1, Ordering::SeqCst)
+}
+
+/// The `sim_node` child; killed (and reaped) on drop.
+struct SimNode(Child);
+
+impl SimNode {
+    fn start(domain: u16, extra: &[&str]) -> SimNode {
+        let child = Command::new(env!("CARGO_BIN_EXE_sim_node"))
+            .args(extra)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("spawn sim_node");
+        SimNode(child)
+    }
+}
+
+impl Drop for SimNode {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn client_node(domain: u16, name: &str) -> Node {
+    let ctx = Context::with_options(ContextOptions::new().domain_id(domain)).expect("context");
+    let mut node = ctx.new_node(NodeName::new("/", name).expect("name"), NodeOptions::new()).expect("node");
+    let spinner = node.spinner().expect("spinner");
+    tokio::spawn(spinner.spin());
+    node
+}
+
+fn best_effort() -> QosProfile {
+    QosProfile::subscription_default().history(History::KeepLast { depth: 10 })
+}
+
+fn subscribe<M: gap_msgs::Message>(node: &mut Node, topic: &str, qos: QosProfile) -> Subscription<M> {
+    let pkg = M::TYPE_NAME.split('/').next().unwrap_or_default();
+    let ty = M::TYPE_NAME.rsplit('/').next().unwrap_or_default();
+    let t = node
+        .create_topic(&Name::parse(topic).expect("topic name"), MessageTypeName::new(pkg, ty), &qos)
+        .expect("topic");
+    node.create_subscription::<M>(&t, None).expect("subscription")
+}
+
+async fn first<M: gap_msgs::Message>(sub: &Subscription<M>, within: Duration) -> M {
+    tokio::time::timeout(within, sub.async_take()).await.expect("timed out waiting for a sample").expect("read").0
+}
+
+/// The newest sample: drains what is queued, or waits for the next one.
+async fn latest<M: gap_msgs::Message>(sub: &Subscription<M>, within: Duration) -> M {
+    let mut last = None;
+    while let Ok(Some((m, _))) = sub.take() {
+        last = Some(m);
+    }
+    match last {
+        Some(m) => m,
+        None => first(sub, within).await,
+    }
+}
+
+fn action_qos() -> ActionClientQosPolicies {
+    let r = QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .history(History::KeepLast { depth: 10 });
+    ActionClientQosPolicies {
+        goal_service: r.clone(),
+        result_service: r.clone(),
+        cancel_service: r.clone(),
+        feedback_subscription: r.clone(),
+        status_subscription: r.history(History::KeepLast { depth: 1 }).durability(Durability::TransientLocal),
+    }
+}
+
+type Fjt = ActionClient<
+    Wire<FollowJointTrajectoryGoal>,
+    Wire<FollowJointTrajectoryResult>,
+    Wire<FollowJointTrajectoryFeedback>,
+>;
+type Grip = ActionClient<Wire<GripperCommandGoal>, Wire<GripperCommandResult>, Wire<GripperCommandFeedback>>;
+
+/// Sends a goal, retrying a first request lost right after discovery; returns (id, accepted).
+async fn send_goal<G, R, F>(
+    client: &ActionClient<Wire<G>, Wire<R>, Wire<F>>,
+    goal: G,
+) -> (ros2_client::action::GoalId, bool)
+where
+    G: serde::Serialize + serde::de::DeserializeOwned + Clone + 'static,
+    R: serde::Serialize + serde::de::DeserializeOwned + Clone + 'static,
+    F: serde::Serialize + serde::de::DeserializeOwned + 'static,
+{
+    for _ in 0..5 {
+        if let Ok(Ok((id, resp))) =
+            tokio::time::timeout(Duration::from_secs(3), client.async_send_goal(Wire(goal.clone()))).await
+        {
+            return (id, resp.accepted);
+        }
+    }
+    panic!("no goal response after 5 attempts");
+}
+
+fn arm_of(js: &JointState) -> Vec<f64> {
+    (1..=7)
+        .map(|i| {
+            let n = format!("panda_joint{i}");
+            let k = js.name.iter().position(|x| *x == n).expect("joint in state");
+            js.position[k]
+        })
+        .collect()
+}
+
+/// Topics, frames and both action servers of `sim_node`, like a real driver.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sim_node_publishes_sensors_and_serves_controllers() {
+    let domain = fresh_domain();
+    let _sim = SimNode::start(domain, &[]);
+    let mut node = client_node(domain, "sim_node_test_client");
+    let js_sub = subscribe::<JointState>(&mut node, "/joint_states", best_effort());
+    let img_sub = subscribe::<Image>(&mut node, "/agentview/image_raw", best_effort());
+    let depth_sub = subscribe::<Image>(&mut node, "/robot0_eye_in_hand/depth/image_raw", best_effort());
+    let info_sub = subscribe::<CameraInfo>(&mut node, "/agentview/camera_info", best_effort());
+    let static_qos = QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .history(History::KeepLast { depth: 1 })
+        .durability(Durability::TransientLocal);
+    let tf_static_sub = subscribe::<TFMessage>(&mut node, "/tf_static", static_qos);
+
+    // Joint states: 9 named joints with positions, velocities, efforts, sim-time stamps.
+    let js = first(&js_sub, Duration::from_secs(60)).await;
+    assert_eq!(js.name.len(), 9, "{js:?}");
+    assert_eq!(js.name[0], "panda_joint1");
+    assert_eq!(js.name[8], "panda_finger_joint2");
+    assert_eq!((js.position.len(), js.velocity.len(), js.effort.len()), (9, 9, 9));
+    assert!(js.header.stamp.as_secs_f64() > 0.0 && js.header.stamp.as_secs_f64() < 1e6, "sim time stamp");
+
+    // Images and camera info.
+    let img = first(&img_sub, Duration::from_secs(30)).await;
+    assert_eq!((img.width, img.height, img.encoding.as_str(), img.step), (224, 224, "rgb8", 224 * 3));
+    assert_eq!(img.data.len(), 150_528);
+    assert_eq!(img.header.frame_id, "agentview_optical_frame");
+    assert!(img.data.iter().any(|&b| b > 30), "image is black");
+    let depth = first(&depth_sub, Duration::from_secs(30)).await;
+    assert_eq!((depth.encoding.as_str(), depth.step, depth.data.len()), ("32FC1", 224 * 4, 224 * 224 * 4));
+    let d0 = f32::from_le_bytes([depth.data[0], depth.data[1], depth.data[2], depth.data[3]]);
+    assert!(d0.is_finite() && d0 > 0.0 && d0 < 50.0, "depth {d0} m");
+    let info = first(&info_sub, Duration::from_secs(30)).await;
+    assert_eq!((info.width, info.height, info.distortion_model.as_str()), (224, 224, "plumb_bob"));
+    assert!(info.k[0] > 100.0 && (info.k[2] - 111.5).abs() < 1e-9 && info.k[8] == 1.0, "{:?}", info.k);
+    assert_eq!((info.p[0], info.p[2], info.p[10]), (info.k[0], info.k[2], 1.0));
+    assert_eq!(info.header.frame_id, "agentview_optical_frame");
+
+    // Latched static frames.
+    let stat = first(&tf_static_sub, Duration::from_secs(10)).await;
+    let has = |p: &str, c: &str| stat.transforms.iter().any(|t| t.header.frame_id == p && t.child_frame_id == c);
+    assert!(has("world", "base_link") && has("panda_link8", "tool0") && has("world", "agentview_optical_frame"));
+    assert!(has("panda_hand", "robot0_eye_in_hand_optical_frame"), "{stat:?}");
+
+    // FollowJointTrajectory: joints in shuffled order, matched by name.
+    let fjt: Fjt = node
+        .create_action_client(
+            ServiceMapping::Enhanced,
+            &Name::parse("/panda_arm_controller/follow_joint_trajectory").expect("name"),
+            &ActionTypeName::new("control_msgs", "FollowJointTrajectory"),
+            action_qos(),
+        )
+        .expect("action client");
+    let target = [0.3, -0.5, 0.2, -2.0, 0.1, 1.8, 0.5];
+    let order = [6usize, 2, 0, 5, 1, 4, 3];
+    let mut goal = FollowJointTrajectoryGoal::default();
+    goal.trajectory.joint_names = order.iter().map(|k| format!("panda_joint{}", k + 1)).collect();
+    goal.trajectory.points.push(JointTrajectoryPoint {
+        positions: order.iter().map(|&k| target[k]).collect(),
+        time_from_start: gap_msgs::builtin_interfaces::Duration::from_secs_f64(1.5),
+        ..Default::default()
+    });
+    let (id, accepted) = send_goal(&fjt, goal.clone()).await;
+    assert!(accepted);
+    let (status, Wire(result)) = tokio::time::timeout(Duration::from_secs(30), fjt.async_request_result(id))
+        .await
+        .expect("result in time")
+        .expect("result");
+    assert_eq!(status, GoalStatusEnum::Succeeded, "{result:?}");
+    assert_eq!(result.error_code, FollowJointTrajectoryResult::SUCCESSFUL);
+    let js = latest(&js_sub, Duration::from_secs(5)).await;
+    let q = arm_of(&js);
+    for k in 0..7 {
+        assert!((q[k] - target[k]).abs() < 0.03, "joint {k}: {} vs {}", q[k], target[k]);
+    }
+
+    // Unknown joints are rejected; a new goal preempts a running one.
+    let mut bad = goal.clone();
+    bad.trajectory.joint_names[3] = "elbow_joint".into();
+    assert!(!send_goal(&fjt, bad).await.1, "a goal with an unknown joint must be rejected");
+    let mut slow = goal.clone();
+    slow.trajectory.points[0].positions = order.iter().map(|&k| gap_connector_sim::kinematics::PANDA_HOME[k]).collect();
+    slow.trajectory.points[0].time_from_start = gap_msgs::builtin_interfaces::Duration::from_secs_f64(4.0);
+    let (slow_id, ok) = send_goal(&fjt, slow.clone()).await;
+    assert!(ok);
+    let slow_result = fjt.async_request_result(slow_id);
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    slow.trajectory.points[0].time_from_start = gap_msgs::builtin_interfaces::Duration::from_secs_f64(1.0);
+    let (fast_id, ok) = send_goal(&fjt, slow).await;
+    assert!(ok);
+    let (st, Wire(r)) =
+        tokio::time::timeout(Duration::from_secs(10), slow_result).await.expect("in time").expect("result");
+    assert_eq!(st, GoalStatusEnum::Canceled, "preempted: {r:?}");
+    assert_eq!(r.error_code, FollowJointTrajectoryResult::INVALID_GOAL);
+    let (st, _) = tokio::time::timeout(Duration::from_secs(20), fjt.async_request_result(fast_id))
+        .await
+        .expect("in time")
+        .expect("result");
+    assert_eq!(st, GoalStatusEnum::Succeeded);
+
+    // GripperCommand: position is the finger joint position (half width) by default.
+    let grip: Grip = node
+        .create_action_client(
+            ServiceMapping::Enhanced,
+            &Name::parse("/panda_hand_controller/gripper_cmd").expect("name"),
+            &ActionTypeName::new("control_msgs", "GripperCommand"),
+            action_qos(),
+        )
+        .expect("action client");
+    for want in [0.0, 0.04] {
+        let (id, ok) =
+            send_goal(&grip, GripperCommandGoal { command: GripperCommand { position: want, max_effort: 10.0 } }).await;
+        assert!(ok);
+        let (st, Wire(r)) = tokio::time::timeout(Duration::from_secs(20), grip.async_request_result(id))
+            .await
+            .expect("in time")
+            .expect("result");
+        assert_eq!(st, GoalStatusEnum::Succeeded, "{r:?}");
+        assert!(r.reached_goal && !r.stalled, "{r:?}");
+        assert!((r.position - want).abs() < 0.003, "{r:?}");
+        let js = latest(&js_sub, Duration::from_secs(5)).await;
+        assert!((js.position[7] - want).abs() < 0.004, "finger at {} for {want}", js.position[7]);
+    }
+}
+
+/// Namespace, node name, remapping and the joint state rate parameter.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sim_node_honours_ros_args_and_rates() {
+    let domain = fresh_domain();
+    let _sim = SimNode::start(
+        domain,
+        &[
+            "--sim",
+            "tabletop/posvar/2:5",
+            "--ros-args",
+            "-r",
+            "__ns:=/robot1",
+            "-r",
+            "__node:=driver",
+            "-r",
+            "joint_states:=arm/joint_states",
+            "-p",
+            "joint_state_rate:=50.0",
+            "-p",
+            "cameras:=[agentview]",
+        ],
+    );
+    let mut node = client_node(domain, "sim_node_rate_client");
+    let js_sub = subscribe::<JointState>(&mut node, "/robot1/arm/joint_states", best_effort());
+    let img_sub = subscribe::<Image>(&mut node, "/robot1/agentview/image_raw", best_effort());
+    first(&js_sub, Duration::from_secs(60)).await;
+    first(&img_sub, Duration::from_secs(30)).await;
+    // Count for 3 s.
+    let start = Instant::now();
+    let (mut n_js, mut n_img) = (0u32, 0u32);
+    let mut stamps = Vec::new();
+    while start.elapsed() < Duration::from_secs(3) {
+        tokio::select! {
+            r = js_sub.async_take() => { n_js += 1; stamps.push(r.expect("js").0.header.stamp.as_secs_f64()); }
+            r = img_sub.async_take() => { r.expect("img"); n_img += 1; }
+            () = tokio::time::sleep(Duration::from_millis(50)) => {}
+        }
+    }
+    let js_hz = f64::from(n_js) / 3.0;
+    let img_hz = f64::from(n_img) / 3.0;
+    println!("measured over 3 s wall: joint_states {js_hz:.1} Hz, agentview/image_raw {img_hz:.1} Hz");
+    assert!(js_hz > 35.0 && js_hz < 60.0, "joint_states at {js_hz} Hz");
+    assert!(img_hz > 6.0 && img_hz < 12.0, "images at {img_hz} Hz");
+    let dt: Vec<f64> = stamps.windows(2).map(|w| w[1] - w[0]).collect();
+    assert!(dt.iter().all(|d| *d > 0.0), "stamps increase");
+}
+
+/// An independent DDS implementation (Eclipse Cyclone DDS through PyPI `cyclonedds`) receives
+/// `sim_node`'s joint states and images by their ROS 2 DDS names. Needs `<repo>/.deps/venv`
+/// (`scripts/setup_python.sh`).
+#[test]
+fn python_cyclonedds_peer_reads_joint_states_and_images() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let python = root.join(".deps/venv/bin/python");
+    assert!(python.exists(), "{} missing: run scripts/setup_python.sh", python.display());
+    let domain = fresh_domain();
+    let _sim = SimNode::start(domain, &[]);
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/cyclonedds_peer.py");
+    let out = Command::new(&python).arg(&script).arg(domain.to_string()).arg("60").output().expect("run python");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "peer failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<serde_json::Value> = stdout.lines().map(|l| serde_json::from_str(l).expect("JSON line")).collect();
+    let js = lines.iter().find(|v| v["topic"] == "joint_states").expect("joint_states line");
+    assert_eq!(js["names"].as_array().map(Vec::len), Some(9), "{js}");
+    assert_eq!(js["names"][0], "panda_joint1");
+    assert_eq!(js["positions"], 9);
+    let img = lines.iter().find(|v| v["topic"] == "agentview/image_raw").expect("image line");
+    assert_eq!((img["width"].as_u64(), img["height"].as_u64()), (Some(224), Some(224)), "{img}");
+    assert_eq!(img["encoding"], "rgb8");
+    assert_eq!(img["len"], 150_528);
+    assert_eq!(img["frame_id"], "agentview_optical_frame");
+}
