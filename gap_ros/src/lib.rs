@@ -1,0 +1,25 @@
+//! ROS 2 plumbing shared by every gap node binary: the ros2cli command line, node creation, QoS
+//! profiles, tools served as CallTool services and remote tools discovered from
+//! /gap/tool_catalog.
+//!
+//! - [`args`]: `--ros-args` parsing (remaps, `__ns`, `__node`, `-p`, `--params-file`,
+//!   `--log-level`) and ROS 2 name resolution — pure functions;
+//! - [`node`]: [`node::GapNode`] (ros2-client `Context` + `Node`, spinner on tokio,
+//!   `ROS_DOMAIN_ID`), the QoS profiles in [`node::qos`], entity helpers with remapped names;
+//! - [`codec`]: how values and errors travel in `CallTool` (JSON for small parts, msgpack for
+//!   n-d arrays, bytes and lists of ≥ 100 elements);
+//! - [`tool_server`]: [`tool_server::serve_registry`] — one `CallTool` service per tool at
+//!   `/gap/tool/<namespace>/<function>` and a latched `ToolCatalog` on `/gap/tool_catalog`;
+//! - [`remote_tools`]: [`remote_tools::discover`] and [`remote_tools::register_remote`] — other
+//!   nodes' tools as `gap_core::Tool`s with timeouts, one resend of a lost first request,
+//!   cancellation and typed errors.
+//!
+//! Stack: `ros2-client` 0.12.1 on `rustdds` 0.15.1 (pure Rust DDS, no ROS install). Service
+//! mapping defaults to `Enhanced` (Fast DDS, the Jazzy default); `RMW_IMPLEMENTATION=
+//! rmw_cyclonedds_cpp` selects `Cyclone` ([`tool_server::service_mapping_for`]).
+
+pub mod args;
+pub mod codec;
+pub mod node;
+pub mod remote_tools;
+pub mod tool_server;

@@ -1,0 +1,315 @@
+//! A ros2-client node made from the parsed command line, its spinner on tokio, the QoS
+//! profiles gap uses, and helpers that create publishers, subscriptions, services and clients
+//! under remapped names.
+//!
+//! [`GapNode`] is cheap to clone (an `Arc`). Entities are created under a short lock on the
+//! underlying `ros2_client::Node`; nothing here holds that lock across an `.await`. The
+//! spinner (discovery, parameter services) runs as a tokio task from [`GapNode::new`] until the
+//! last clone is dropped — nothing is discovered without it.
+//!
+//! The DDS domain is `ROS_DOMAIN_ID` (0 when unset), as in every ROS 2 node.
+
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Duration;
+
+use ros2_client::names::{MessageTypeName, Name, NodeName, ServiceTypeName};
+use ros2_client::qos::{Durability, History, QosProfile, Reliability, WhenFull};
+use ros2_client::service::ServiceMapping;
+use ros2_client::{Context, ContextOptions, Node, NodeOptions, Publisher, Subscription};
+use serde::{Deserialize, Serialize};
+
+use crate::args::{ArgsError, RosArgs};
+
+/// Why a node or one of its entities could not be created.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum NodeError {
+    #[error(transparent)]
+    Args(#[from] ArgsError),
+    #[error("ROS_DOMAIN_ID={0:?} is not a domain id (0..=232)")]
+    BadDomainId(String),
+    #[error("creating the DDS participant failed: {0}")]
+    Context(String),
+    #[error("creating node {node} failed: {reason}")]
+    Node { node: String, reason: String },
+    #[error("creating {what} '{name}' failed: {reason}")]
+    Entity { what: &'static str, name: String, reason: String },
+    #[error("type name '{0}' is not of the form pkg/msg/Type or pkg/srv/Type")]
+    BadTypeName(String),
+    #[error("a gap node needs a running tokio runtime (its spinner is a tokio task)")]
+    NoRuntime,
+}
+
+/// QoS profiles (the ROS 2 presets gap uses).
+pub mod qos {
+    use super::*;
+
+    const RELIABLE: Reliability = Reliability::Reliable { when_full: WhenFull::Wait(Duration::from_millis(100)) };
+
+    /// `rmw_qos_profile_sensor_data`: best effort, keep last 5, volatile. Subscribers of sensor
+    /// streams use it so they match both reliable and best-effort publishers.
+    pub fn sensor_data() -> QosProfile {
+        QosProfile::subscription_default()
+            .reliability(Reliability::BestEffort)
+            .durability(Durability::Volatile)
+            .history(History::KeepLast { depth: 5 })
+    }
+
+    /// The ROS 2 default: reliable, keep last 10, volatile.
+    pub fn reliable() -> QosProfile {
+        QosProfile::subscription_default()
+            .reliability(RELIABLE)
+            .durability(Durability::Volatile)
+            .history(History::KeepLast { depth: 10 })
+    }
+
+    /// Latched (`/tf_static`, `/gap/tool_catalog`): reliable, transient local, keep last 1, so
+    /// a late-joining subscriber still gets the last sample.
+    pub fn latched() -> QosProfile {
+        QosProfile::subscription_default()
+            .reliability(RELIABLE)
+            .durability(Durability::TransientLocal)
+            .history(History::KeepLast { depth: 1 })
+    }
+
+    /// `rmw_qos_profile_services_default`: reliable, keep last 10, volatile.
+    pub fn services() -> QosProfile {
+        reliable()
+    }
+}
+
+/// A ROS message on the wire: a gap_msgs type wrapped so that ros2-client's `Message` trait
+/// (which gap_msgs does not depend on) is implemented. Serialises exactly as the inner type.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+#[serde(transparent)]
+pub struct Wire<T>(pub T);
+
+impl<T: gap_msgs::Message> ros2_client::Message for Wire<T> {}
+
+/// The DDS domain from the value of `ROS_DOMAIN_ID` (`None` or empty → 0).
+pub fn domain_id_from(value: Option<&str>) -> Result<u16, NodeError> {
+    match value.map(str::trim) {
+        None | Some("") => Ok(0),
+        Some(v) => v.parse::<u16>().ok().filter(|d| *d <= 232).ok_or_else(|| NodeError::BadDomainId(v.to_string())),
+    }
+}
+
+/// The ROS type name `pkg/msg/Type` as (`pkg`, `Type`).
+fn split_type_name(full: &str) -> Result<(&str, &str), NodeError> {
+    let mut parts = full.split('/');
+    match (parts.next(), parts.next(), parts.next(), parts.next()) {
+        (Some(pkg), Some(_kind), Some(ty), None) if !pkg.is_empty() && !ty.is_empty() => Ok((pkg, ty)),
+        _ => Err(NodeError::BadTypeName(full.to_string())),
+    }
+}
+
+struct Inner {
+    context: Context,
+    node: Mutex<Node>,
+    args: RosArgs,
+    name: String,
+    namespace: String,
+    fq_name: String,
+    domain_id: u16,
+}
+
+impl Drop for Inner {
+    fn drop(&mut self) {
+        self.node.lock().unwrap_or_else(|p| p.into_inner()).stop_spinner();
+    }
+}
+
+/// A running ROS 2 node: context, node, spinner, and the command line it was made from.
+#[derive(Clone)]
+pub struct GapNode {
+    inner: Arc<Inner>,
+}
+
+impl GapNode {
+    /// Creates the node `default_name` (overridden by `__node`) in `default_namespace`
+    /// (overridden by `__ns`) on domain `domain_id` (see [`domain_id_from`]), declares the
+    /// command line's parameters, and spawns its spinner on the current tokio runtime.
+    pub fn new(default_name: &str, default_namespace: &str, args: RosArgs, domain_id: u16) -> Result<Self, NodeError> {
+        let runtime = tokio::runtime::Handle::try_current().map_err(|_| NodeError::NoRuntime)?;
+        let name = args.node_name_or(default_name).to_string();
+        let namespace = args.namespace_or(default_namespace);
+        let params = args.parameters_for(&namespace, &name, |p| std::fs::read_to_string(p))?;
+        let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
+            .map_err(|e| NodeError::Context(format!("{e:?}")))?;
+        let node_name = NodeName::new(&namespace, &name)
+            .map_err(|e| NodeError::Node { node: format!("{namespace}/{name}"), reason: format!("{e:?}") })?;
+        let fq_name = node_name.fully_qualified_name();
+        let mut options = NodeOptions::new().enable_rosout(true);
+        for (pname, value) in params {
+            options = options.declare_parameter(&pname, value);
+        }
+        let mut node = context
+            .new_node(node_name, options)
+            .map_err(|e| NodeError::Node { node: fq_name.clone(), reason: format!("{e:?}") })?;
+        let spinner =
+            node.spinner().map_err(|e| NodeError::Node { node: fq_name.clone(), reason: format!("{e:?}") })?;
+        let spin_name = fq_name.clone();
+        runtime.spawn(async move {
+            if let Err(e) = spinner.spin().await {
+                tracing::warn!("spinner of {spin_name} stopped: {e:?}");
+            }
+        });
+        tracing::debug!("node {fq_name} up on ROS_DOMAIN_ID={domain_id}");
+        Ok(GapNode {
+            inner: Arc::new(Inner { context, node: Mutex::new(node), args, name, namespace, fq_name, domain_id }),
+        })
+    }
+
+    /// [`GapNode::new`] with the domain from the `ROS_DOMAIN_ID` environment variable.
+    pub fn from_env(default_name: &str, default_namespace: &str, args: RosArgs) -> Result<Self, NodeError> {
+        let domain = domain_id_from(std::env::var("ROS_DOMAIN_ID").ok().as_deref())?;
+        Self::new(default_name, default_namespace, args, domain)
+    }
+
+    pub fn name(&self) -> &str {
+        &self.inner.name
+    }
+
+    pub fn namespace(&self) -> &str {
+        &self.inner.namespace
+    }
+
+    /// `/ns/name`
+    pub fn fully_qualified_name(&self) -> &str {
+        &self.inner.fq_name
+    }
+
+    pub fn domain_id(&self) -> u16 {
+        self.inner.domain_id
+    }
+
+    pub fn args(&self) -> &RosArgs {
+        &self.inner.args
+    }
+
+    pub fn context(&self) -> &Context {
+        &self.inner.context
+    }
+
+    /// The underlying ros2-client node, locked. Do not hold the guard across an `.await`.
+    pub fn lock(&self) -> MutexGuard<'_, Node> {
+        self.inner.node.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// The fully qualified, remapped name of `name` for this node.
+    pub fn resolve(&self, name: &str) -> Result<String, NodeError> {
+        Ok(self.inner.args.resolve(&self.inner.namespace, &self.inner.name, name)?)
+    }
+
+    fn ros_name(&self, what: &'static str, name: &str) -> Result<Name, NodeError> {
+        let fq = self.resolve(name)?;
+        Name::parse(&fq).map_err(|e| NodeError::Entity { what, name: fq.clone(), reason: format!("{e:?}") })
+    }
+
+    fn topic<T: gap_msgs::Message>(&self, name: &str, qos: &QosProfile) -> Result<(rustdds::Topic, String), NodeError> {
+        let ros_name = self.ros_name("topic", name)?;
+        let (pkg, ty) = split_type_name(T::TYPE_NAME)?;
+        let topic = self
+            .lock()
+            .create_topic(&ros_name, MessageTypeName::new(pkg, ty), qos)
+            .map_err(|e| NodeError::Entity { what: "topic", name: ros_name.to_string(), reason: format!("{e:?}") })?;
+        Ok((topic, ros_name.to_string()))
+    }
+
+    /// A publisher of `T` on `name` (resolved and remapped).
+    pub fn publisher<T: gap_msgs::Message>(&self, name: &str, qos: QosProfile) -> Result<Publisher<T>, NodeError> {
+        let (topic, fq) = self.topic::<T>(name, &qos)?;
+        self.lock().create_publisher(&topic, Some(qos)).map_err(|e| NodeError::Entity {
+            what: "publisher",
+            name: fq,
+            reason: format!("{e:?}"),
+        })
+    }
+
+    /// A subscription to `T` on `name` (resolved and remapped).
+    pub fn subscription<T: gap_msgs::Message>(
+        &self,
+        name: &str,
+        qos: QosProfile,
+    ) -> Result<Subscription<T>, NodeError> {
+        let (topic, fq) = self.topic::<T>(name, &qos)?;
+        self.lock().create_subscription(&topic, Some(qos)).map_err(|e| NodeError::Entity {
+            what: "subscription",
+            name: fq,
+            reason: format!("{e:?}"),
+        })
+    }
+
+    /// A service server of `S` at `name` (resolved and remapped).
+    #[allow(clippy::type_complexity)]
+    pub fn server<S: gap_msgs::Service>(
+        &self,
+        name: &str,
+        mapping: ServiceMapping,
+    ) -> Result<ros2_client::Server<Wire<S::Request>, Wire<S::Response>>, NodeError> {
+        let ros_name = self.ros_name("service", name)?;
+        let (pkg, ty) = split_type_name(S::TYPE_NAME)?;
+        self.lock()
+            .create_server(mapping, &ros_name, &ServiceTypeName::new(pkg, ty), qos::services(), qos::services())
+            .map_err(|e| NodeError::Entity { what: "service", name: ros_name.to_string(), reason: format!("{e:?}") })
+    }
+
+    /// A service client of `S` for `name` (resolved and remapped).
+    #[allow(clippy::type_complexity)]
+    pub fn client<S: gap_msgs::Service>(
+        &self,
+        name: &str,
+        mapping: ServiceMapping,
+    ) -> Result<ros2_client::Client<Wire<S::Request>, Wire<S::Response>>, NodeError> {
+        let ros_name = self.ros_name("client", name)?;
+        let (pkg, ty) = split_type_name(S::TYPE_NAME)?;
+        self.lock()
+            .create_client(mapping, &ros_name, &ServiceTypeName::new(pkg, ty), qos::services(), qos::services())
+            .map_err(|e| NodeError::Entity { what: "client", name: ros_name.to_string(), reason: format!("{e:?}") })
+    }
+
+    /// Whether the DDS entities of service `fq_name` (absolute, already resolved) are
+    /// discovered: someone reads `rq/<name>Request` and someone writes `rr/<name>Reply`.
+    pub fn service_discovered(&self, fq_name: &str) -> bool {
+        let base = fq_name.trim_start_matches('/');
+        let (rq, rr) = (format!("rq/{base}Request"), format!("rr/{base}Reply"));
+        let dp = self.inner.context.domain_participant();
+        dp.discovered_readers().iter().any(|r| r.subscription_topic_data.topic_name == rq)
+            && dp.discovered_writers().iter().any(|w| w.publication_topic_data.topic_name == rr)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn domain_ids() {
+        assert_eq!(domain_id_from(None).unwrap(), 0);
+        assert_eq!(domain_id_from(Some(" 42 ")).unwrap(), 42);
+        assert!(domain_id_from(Some("x")).is_err());
+        assert!(domain_id_from(Some("300")).is_err());
+    }
+
+    #[test]
+    fn profiles() {
+        assert_eq!(qos::sensor_data().reliability, Reliability::BestEffort);
+        assert_eq!(qos::sensor_data().history, History::KeepLast { depth: 5 });
+        assert_eq!(qos::latched().durability, Durability::TransientLocal);
+        assert_eq!(qos::latched().history, History::KeepLast { depth: 1 });
+        assert!(matches!(qos::services().reliability, Reliability::Reliable { .. }));
+        assert_eq!(qos::reliable().durability, Durability::Volatile);
+    }
+
+    #[test]
+    fn type_names_split() {
+        assert_eq!(split_type_name("gap_msgs/srv/CallTool").unwrap(), ("gap_msgs", "CallTool"));
+        assert!(split_type_name("CallTool").is_err());
+    }
+
+    #[test]
+    fn wire_serialises_as_inner() {
+        let t = gap_msgs::builtin_interfaces::Time { sec: 3, nanosec: 4 };
+        assert_eq!(gap_msgs::cdr::to_vec(&Wire(t)).unwrap(), gap_msgs::cdr::to_vec(&t).unwrap());
+    }
+}
