@@ -8,8 +8,10 @@ use std::time::{Duration, Instant};
 use gap_connector_sim::{SimConnector, SimSpec};
 use gap_core::{CancellationToken, ToolContext, ToolRegistry, Value, ValueMap};
 use gap_executor::checkpoint::CheckpointMode;
+use gap_executor::skills::SkillRegistry;
+use gap_executor::skills::refs::load_with_skills;
 use gap_executor::trace::Trace;
-use gap_executor::{Executor, ExecutorOptions, workflow};
+use gap_executor::{Executor, ExecutorOptions};
 
 /// The hand-written pick-and-place graph of `examples/pick_place`.
 pub fn pick_place_dir() -> PathBuf {
@@ -59,9 +61,10 @@ pub fn run_trial_with(
     let mut registry = ToolRegistry::new();
     connector.register_tools(&mut registry).map_err(|e| e.to_string())?;
     let registry = Arc::new(registry);
-    let wf = workflow::load_path(dir, &Default::default()).map_err(|e| e.to_string())?;
+    let skills = Arc::new(SkillRegistry::from_env(&[]).map_err(|e| e.to_string())?);
+    let wf = load_with_skills(dir, &Default::default(), &skills).map_err(|e| e.to_string())?;
     let trace = Arc::new(Trace::create(trace_dir, &wf, vec![]).map_err(|e| e.to_string())?);
-    let options = ExecutorOptions { checkpoints: CheckpointMode::Warn, ..Default::default() };
+    let options = ExecutorOptions { checkpoints: CheckpointMode::Warn, skills: Some(skills), ..Default::default() };
     let exec = Executor::with_world(registry.clone(), options, Some(connector.world_source()));
     let call = |name: &str| {
         let ctx = ToolContext::new("judge", registry.clone(), CancellationToken::new());

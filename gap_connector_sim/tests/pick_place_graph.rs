@@ -25,7 +25,7 @@ fn pick_place_graph_succeeds_and_checkpoints_pass() {
             ok += 1;
             assert!(trial.graph_success, "{trial:?}");
             let names: Vec<&str> = trial.checkpoints.iter().map(|(n, _)| n.as_str()).collect();
-            assert_eq!(names, ["target_grasped", "target_in_basket"], "{trial:?}");
+            assert_eq!(names, ["is_grasped", "is_in"], "{trial:?}");
             assert!(trial.checkpoints.iter().all(|(_, passed)| *passed), "{trial:?}");
         }
         log.push(format!("{trial:?}"));

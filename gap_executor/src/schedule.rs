@@ -1005,7 +1005,9 @@ async fn spawn_streaming(
     outputs: &mut ValueMap,
     cancel: &CancellationToken,
 ) -> Result<StreamingTask, ExecError> {
-    let trace_id = name.to_string();
+    // Qualified like every other node (the reference uses the bare name), so two subgraphs may
+    // each have a streaming node of the same name.
+    let trace_id = id.trace_id(name);
     let slot = StreamSlot::new(name);
     let inputs =
         resolve_inputs(&node.inputs, outputs, (&run.trace, &trace_id)).await.map_err(|e| e.at_node(&trace_id))?;
@@ -1015,10 +1017,8 @@ async fn spawn_streaming(
     let node = node.clone();
     let id = id.clone();
     let task_token = token.clone();
-    let name2 = name.to_string();
     let task = tokio::spawn(async move {
         let trace = run2.trace.clone();
-        trace.register_node(&trace_id, node.kind.type_name(), None, None);
         let visit = trace.node_started(&trace_id);
         trace.inputs_recorded(&trace_id, visit, &inputs);
         let ctx = ToolContext::new(trace_id.as_str(), run2.inner.registry.clone(), task_token)
@@ -1029,7 +1029,6 @@ async fn spawn_streaming(
             NodeKind::Script { script } => run_script(&run2, &id, script, ctx, inputs).await.map(Value::Map),
             _ => Err(ExecError::pipeline("only tool and script nodes stream")),
         };
-        let _ = (&id, &name2);
         match result {
             Ok(v) => {
                 trace.output_recorded(&trace_id, visit, &v);

@@ -69,7 +69,7 @@ async fn first_error_cancels_a_sleeping_sibling() {
     let wf = in_subgraph(
         json!({
             "sleeper": {"type": "tool", "tool": "test.sleep", "inputs": {"secs": 30}},
-            "breaker": {"type": "tool", "tool": "test.fail", "inputs": {"message": "gripper jammed"}}
+            "breaker": {"type": "script", "script": "scripts/late_fail.rhai"}
         }),
         json!([
             ["START", "sleeper"],
@@ -80,10 +80,19 @@ async fn first_error_cancels_a_sleeping_sibling() {
         ]),
         json!({}),
     );
-    let ran = run(wf, &[], &log, opts()).await;
+    // The breaker fails only after the sleeper is surely asleep, however loaded the machine.
+    let late_fail = r#"
+fn run(ctx, inputs) {
+    ctx.sleep(1.0);
+    ctx.tool("test.fail", #{ message: "gripper jammed" });
+    #{}
+}
+"#;
+    let ran = run(wf, &[("late_fail.rhai", late_fail)], &log, opts()).await;
     assert!(!ran.outcome.success);
     assert_eq!(log.cancelled(), ["sg.sleeper"]);
-    assert!(ran.error().contains("Node 'sg.breaker' failed: ToolError: test.fail: gripper jammed"), "{}", ran.error());
+    let err = ran.error();
+    assert!(err.contains("Node 'sg.breaker' failed") && err.contains("test.fail: gripper jammed"), "{err}");
     assert_eq!(ran.node("sg.sleeper")["status"], "error");
     assert!(ran.node("sg.sleeper")["error_message"].as_str().unwrap().contains("TaskCancelled"));
 }
@@ -295,7 +304,7 @@ fn run(ctx, inputs) {
     assert!(ran.outcome.success, "{}", ran.error());
     let tick = ran.outcome.outputs["sg"]["tick"].as_i64().unwrap();
     assert!(tick >= 2, "the streaming node kept publishing: tick {tick}");
-    assert_eq!(ran.node("ticker")["status"], "ok");
+    assert_eq!(ran.node("sg.ticker")["status"], "ok");
     assert!(ran.dag()["events"].as_array().unwrap().iter().any(|e| e["event_type"] == "stream_read"));
 }
 

@@ -92,3 +92,15 @@ fn inline_one(wf: &mut Workflow, bundle: &SkillBundle, path: &str) -> Result<(),
     wf.subgraphs.insert(name.clone(), sg);
     Ok(())
 }
+
+/// Loads a workflow file or directory and inlines its `skill:` references from `skills`.
+/// The one loader for callers that run workflows which may use shipped skills.
+pub fn load_with_skills(
+    path: &std::path::Path,
+    placeholders: &indexmap::IndexMap<String, String>,
+    skills: &SkillRegistry,
+) -> Result<Workflow, Issues> {
+    let mut wf = crate::workflow::load_path(path, placeholders)?;
+    let issues = inline_skill_refs(&mut wf, skills);
+    if issues.has_errors() { Err(issues) } else { Ok(wf) }
+}
