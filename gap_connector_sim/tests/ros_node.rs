@@ -4,10 +4,13 @@
 //! Each test runs its own `sim_node` on its own `ROS_DOMAIN_ID`, so tests do not hear each other.
 
 use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicU16, Ordering};
 use std::time::{Duration, Instant};
 
-use gap_connector_sim::ros::Wire;
+use gap_core::types::Se3Pose;
+use gap_core::{CancellationToken, Provider, ToolContext, ToolRegistry, Value};
+use gap_msgs::control_msgs::action::{FollowJointTrajectory, GripperCommand as GripperCommandAction};
 use gap_msgs::control_msgs::{
     FollowJointTrajectoryFeedback, FollowJointTrajectoryGoal, FollowJointTrajectoryResult, GripperCommand,
     GripperCommandFeedback, GripperCommandGoal, GripperCommandResult,
@@ -15,12 +18,12 @@ use gap_msgs::control_msgs::{
 use gap_msgs::sensor_msgs::{CameraInfo, Image, JointState};
 use gap_msgs::tf2_msgs::TFMessage;
 use gap_msgs::trajectory_msgs::JointTrajectoryPoint;
-use ros2_client::action::{ActionClientQosPolicies, GoalStatusEnum};
-use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::{
-    ActionClient, ActionTypeName, Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions,
-    QosProfile, ServiceMapping, Subscription,
-};
+use gap_ros::args::RosArgs;
+use gap_ros::node::{GapNode, Wire, qos};
+use gap_ros::remote_tools::{self, RemoteOptions};
+use ros2_client::action::GoalStatusEnum;
+use ros2_client::qos::History;
+use ros2_client::{ActionClient, QosProfile, ServiceMapping, Subscription};
 
 static NEXT_DOMAIN: AtomicU16 = AtomicU16::new(0);
 
@@ -53,25 +56,17 @@ impl Drop for SimNode {
     }
 }
 
-fn client_node(domain: u16, name: &str) -> Node {
-    let ctx = Context::with_options(ContextOptions::new().domain_id(domain)).expect("context");
-    let mut node = ctx.new_node(NodeName::new("/", name).expect("name"), NodeOptions::new()).expect("node");
-    let spinner = node.spinner().expect("spinner");
-    tokio::spawn(spinner.spin());
-    node
+fn client_node(domain: u16, name: &str) -> GapNode {
+    GapNode::new(name, "/", RosArgs::default(), domain).expect("node")
 }
 
+/// Best effort (matches both kinds of publisher), keep last 10.
 fn best_effort() -> QosProfile {
-    QosProfile::subscription_default().history(History::KeepLast { depth: 10 })
+    qos::sensor_data().history(History::KeepLast { depth: 10 })
 }
 
-fn subscribe<M: gap_msgs::Message>(node: &mut Node, topic: &str, qos: QosProfile) -> Subscription<M> {
-    let pkg = M::TYPE_NAME.split('/').next().unwrap_or_default();
-    let ty = M::TYPE_NAME.rsplit('/').next().unwrap_or_default();
-    let t = node
-        .create_topic(&Name::parse(topic).expect("topic name"), MessageTypeName::new(pkg, ty), &qos)
-        .expect("topic");
-    node.create_subscription::<M>(&t, None).expect("subscription")
+fn subscribe<M: gap_msgs::Message>(node: &GapNode, topic: &str, qos: QosProfile) -> Subscription<M> {
+    node.subscription::<M>(topic, qos).expect("subscription")
 }
 
 async fn first<M: gap_msgs::Message>(sub: &Subscription<M>, within: Duration) -> M {
@@ -90,19 +85,6 @@ async fn latest<M: gap_msgs::Message>(sub: &Subscription<M>, within: Duration) -
     }
 }
 
-fn action_qos() -> ActionClientQosPolicies {
-    let r = QosProfile::publisher_default()
-        .reliability_reliable(WhenFull::DEFAULT)
-        .history(History::KeepLast { depth: 10 });
-    ActionClientQosPolicies {
-        goal_service: r.clone(),
-        result_service: r.clone(),
-        cancel_service: r.clone(),
-        feedback_subscription: r.clone(),
-        status_subscription: r.history(History::KeepLast { depth: 1 }).durability(Durability::TransientLocal),
-    }
-}
-
 type Fjt = ActionClient<
     Wire<FollowJointTrajectoryGoal>,
     Wire<FollowJointTrajectoryResult>,
@@ -116,9 +98,9 @@ async fn send_goal<G, R, F>(
     goal: G,
 ) -> (ros2_client::action::GoalId, bool)
 where
-    G: serde::Serialize + serde::de::DeserializeOwned + Clone + 'static,
-    R: serde::Serialize + serde::de::DeserializeOwned + Clone + 'static,
-    F: serde::Serialize + serde::de::DeserializeOwned + 'static,
+    G: gap_msgs::Message,
+    R: gap_msgs::Message,
+    F: gap_msgs::Message,
 {
     for _ in 0..5 {
         if let Ok(Ok((id, resp))) =
@@ -145,16 +127,12 @@ fn arm_of(js: &JointState) -> Vec<f64> {
 async fn sim_node_publishes_sensors_and_serves_controllers() {
     let domain = fresh_domain();
     let _sim = SimNode::start(domain, &[]);
-    let mut node = client_node(domain, "sim_node_test_client");
-    let js_sub = subscribe::<JointState>(&mut node, "/joint_states", best_effort());
-    let img_sub = subscribe::<Image>(&mut node, "/agentview/image_raw", best_effort());
-    let depth_sub = subscribe::<Image>(&mut node, "/robot0_eye_in_hand/depth/image_raw", best_effort());
-    let info_sub = subscribe::<CameraInfo>(&mut node, "/agentview/camera_info", best_effort());
-    let static_qos = QosProfile::publisher_default()
-        .reliability_reliable(WhenFull::DEFAULT)
-        .history(History::KeepLast { depth: 1 })
-        .durability(Durability::TransientLocal);
-    let tf_static_sub = subscribe::<TFMessage>(&mut node, "/tf_static", static_qos);
+    let node = client_node(domain, "sim_node_test_client");
+    let js_sub = subscribe::<JointState>(&node, "/joint_states", best_effort());
+    let img_sub = subscribe::<Image>(&node, "/agentview/image_raw", best_effort());
+    let depth_sub = subscribe::<Image>(&node, "/robot0_eye_in_hand/depth/image_raw", best_effort());
+    let info_sub = subscribe::<CameraInfo>(&node, "/agentview/camera_info", best_effort());
+    let tf_static_sub = subscribe::<TFMessage>(&node, "/tf_static", qos::latched());
 
     // Joint states: 9 named joints with positions, velocities, efforts, sim-time stamps.
     let js = first(&js_sub, Duration::from_secs(60)).await;
@@ -188,11 +166,9 @@ async fn sim_node_publishes_sensors_and_serves_controllers() {
 
     // FollowJointTrajectory: joints in shuffled order, matched by name.
     let fjt: Fjt = node
-        .create_action_client(
+        .action_client::<FollowJointTrajectory>(
+            "/panda_arm_controller/follow_joint_trajectory",
             ServiceMapping::Enhanced,
-            &Name::parse("/panda_arm_controller/follow_joint_trajectory").expect("name"),
-            &ActionTypeName::new("control_msgs", "FollowJointTrajectory"),
-            action_qos(),
         )
         .expect("action client");
     let target = [0.3, -0.5, 0.2, -2.0, 0.1, 1.8, 0.5];
@@ -244,12 +220,7 @@ async fn sim_node_publishes_sensors_and_serves_controllers() {
 
     // GripperCommand: position is the finger joint position (half width) by default.
     let grip: Grip = node
-        .create_action_client(
-            ServiceMapping::Enhanced,
-            &Name::parse("/panda_hand_controller/gripper_cmd").expect("name"),
-            &ActionTypeName::new("control_msgs", "GripperCommand"),
-            action_qos(),
-        )
+        .action_client::<GripperCommandAction>("/panda_hand_controller/gripper_cmd", ServiceMapping::Enhanced)
         .expect("action client");
     for want in [0.0, 0.04] {
         let (id, ok) =
@@ -289,9 +260,9 @@ async fn sim_node_honours_ros_args_and_rates() {
             "cameras:=[agentview]",
         ],
     );
-    let mut node = client_node(domain, "sim_node_rate_client");
-    let js_sub = subscribe::<JointState>(&mut node, "/robot1/arm/joint_states", best_effort());
-    let img_sub = subscribe::<Image>(&mut node, "/robot1/agentview/image_raw", best_effort());
+    let node = client_node(domain, "sim_node_rate_client");
+    let js_sub = subscribe::<JointState>(&node, "/robot1/arm/joint_states", best_effort());
+    let img_sub = subscribe::<Image>(&node, "/robot1/agentview/image_raw", best_effort());
     first(&js_sub, Duration::from_secs(60)).await;
     first(&img_sub, Duration::from_secs(30)).await;
     // Count for 3 s.
@@ -312,6 +283,70 @@ async fn sim_node_honours_ros_args_and_rates() {
     assert!(img_hz > 6.0 && img_hz < 12.0, "images at {img_hz} Hz");
     let dt: Vec<f64> = stamps.windows(2).map(|w| w[1] - w[0]).collect();
     assert!(dt.iter().all(|d| *d > 0.0), "stamps increase");
+}
+
+/// `sim_node`'s tools, called from another process: found on `/gap/tool_catalog`, registered as
+/// remote tools, called over `CallTool` (small JSON payloads; see gap_ros's
+/// `large_payloads_over_dds` for what rustdds does not deliver yet). The catalog itself (22
+/// tools, ~9 kB of CDR) is a fragmented reliable, transient-local sample, and it arrives.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sim_node_serves_its_tools_over_call_tool() {
+    let domain = fresh_domain();
+    let _sim = SimNode::start(domain, &[]);
+    let node = client_node(domain, "sim_node_tool_client");
+    let catalogs = remote_tools::discover_until(&node, Duration::from_secs(60), |c| {
+        c.iter().any(|c| c.node == "/sim_node" && !c.tools.is_empty())
+    })
+    .await
+    .expect("discover");
+    let catalog = catalogs.into_iter().find(|c| c.node == "/sim_node").expect("sim_node's catalog within 60 s");
+    let names: Vec<&str> = catalog.tools.iter().map(|t| t.name.as_str()).collect();
+    for t in ["robot.get_ee_pose", "sim.check_success", "perception.locate_object"] {
+        assert!(names.contains(&t), "{t} missing from {names:?}");
+    }
+    let info = catalog.tools.iter().find(|t| t.name == "robot.get_ee_pose").expect("entry");
+    assert_eq!(info.service, "/gap/tool/robot/get_ee_pose");
+
+    let mut registry = ToolRegistry::new();
+    let options = RemoteOptions { call_timeout: Duration::from_secs(20), ..Default::default() };
+    // `robot.*` / `sim.*` are reserved to connectors; the rest (perception.*) are builtin.
+    let (connector, other): (Vec<_>, Vec<_>) =
+        catalog.tools.iter().cloned().partition(|t| t.name.starts_with("robot.") || t.name.starts_with("sim."));
+    let provider = Provider::Connector("sim_node".into());
+    remote_tools::register_remote(&mut registry, &node, &connector, provider, options.clone()).expect("register");
+    remote_tools::register_remote(&mut registry, &node, &other, Provider::Builtin, options).expect("register");
+    let registry = Arc::new(registry);
+    let call = |tool: &'static str| {
+        let r = registry.clone();
+        async move { r.call(ToolContext::new("test", r.clone(), CancellationToken::new()), tool, Default::default()).await }
+    };
+
+    let out = call("robot.get_ee_pose").await.expect("robot.get_ee_pose");
+    let pose = out.get("pose").and_then(Se3Pose::from_value).unwrap_or_else(|| panic!("not a pose: {out:?}"));
+    let p = pose.position;
+    assert!(p.x > 0.1 && p.x < 1.0 && p.z > 0.0 && p.z < 1.5, "hand at {p:?}");
+    let q = pose.rotation;
+    assert!(((q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z) - 1.0).abs() < 1e-6, "unit quaternion {q:?}");
+
+    let success = call("sim.check_success").await.expect("sim.check_success");
+    assert_eq!(success.get("task_completed"), Some(&Value::Bool(false)), "{success:?}");
+    assert!(success.get("reward").and_then(Value::as_f64).is_some(), "{success:?}");
+}
+
+/// The command line is gap_ros's: an unknown ROS argument or a bad parameter is a usage error
+/// (exit 2) before the simulator starts.
+#[test]
+fn sim_node_rejects_bad_command_lines() {
+    let run = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_sim_node")).args(args).output().expect("run sim_node");
+    let out = run(&["--ros-args", "--frobnicate"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown ROS argument '--frobnicate'"), "{out:?}");
+    let out = run(&["--ros-args", "-p", "joint_state_rate:=fast"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("parameter `joint_state_rate`"), "{out:?}");
+    let out = run(&["--bogus"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown argument `--bogus`"), "{out:?}");
 }
 
 /// An independent DDS implementation (Eclipse Cyclone DDS through PyPI `cyclonedds`) receives

@@ -5,7 +5,9 @@
 //! - [`args`]: `--ros-args` parsing (remaps, `__ns`, `__node`, `-p`, `--params-file`,
 //!   `--log-level`) and ROS 2 name resolution — pure functions;
 //! - [`node`]: [`node::GapNode`] (ros2-client `Context` + `Node`, spinner on tokio,
-//!   `ROS_DOMAIN_ID`), the QoS profiles in [`node::qos`], entity helpers with remapped names;
+//!   `ROS_DOMAIN_ID`), the QoS profiles in [`node::qos`] (sensor data, reliable, latched, tf,
+//!   clock, services, actions), entity helpers with remapped names (publishers, subscriptions,
+//!   service servers/clients, action servers/clients), [`node::Wire`];
 //! - [`codec`]: how values and errors travel in `CallTool` (JSON for small parts, msgpack for
 //!   n-d arrays, bytes and lists of ≥ 100 elements);
 //! - [`tool_server`]: [`tool_server::serve_registry`] — one `CallTool` service per tool at

@@ -12,10 +12,12 @@
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
-use ros2_client::names::{MessageTypeName, Name, NodeName, ServiceTypeName};
+use ros2_client::action::{ActionClientQosPolicies, ActionServerQosPolicies};
+use ros2_client::names::{ActionTypeName, MessageTypeName, Name, NodeName, ServiceTypeName};
+use ros2_client::parameters::ParameterValue;
 use ros2_client::qos::{Durability, History, QosProfile, Reliability, WhenFull};
 use ros2_client::service::ServiceMapping;
-use ros2_client::{Context, ContextOptions, Node, NodeOptions, Publisher, Subscription};
+use ros2_client::{ActionClient, ActionServer, Context, ContextOptions, Node, NodeOptions, Publisher, Subscription};
 use serde::{Deserialize, Serialize};
 
 use crate::args::{ArgsError, RosArgs};
@@ -76,6 +78,39 @@ pub mod qos {
     pub fn services() -> QosProfile {
         reliable()
     }
+
+    /// `/tf` (tf2_ros `DynamicBroadcasterQoS`): reliable, keep last 100, volatile.
+    pub fn tf() -> QosProfile {
+        reliable().history(History::KeepLast { depth: 100 })
+    }
+
+    /// `/clock` (rclcpp `ClockQoS`): best effort, keep last 1, volatile.
+    pub fn clock() -> QosProfile {
+        sensor_data().history(History::KeepLast { depth: 1 })
+    }
+
+    /// An action server's entities as rcl_action's defaults: services and feedback
+    /// [`services`], status [`latched`].
+    pub fn action_server() -> ActionServerQosPolicies {
+        ActionServerQosPolicies {
+            goal_service: services(),
+            result_service: services(),
+            cancel_service: services(),
+            feedback_publisher: reliable(),
+            status_publisher: latched(),
+        }
+    }
+
+    /// The client side of [`action_server`].
+    pub fn action_client() -> ActionClientQosPolicies {
+        ActionClientQosPolicies {
+            goal_service: services(),
+            result_service: services(),
+            cancel_service: services(),
+            feedback_subscription: reliable(),
+            status_subscription: latched(),
+        }
+    }
 }
 
 /// A ROS message on the wire: a gap_msgs type wrapped so that ros2-client's `Message` trait
@@ -92,6 +127,11 @@ pub fn domain_id_from(value: Option<&str>) -> Result<u16, NodeError> {
         None | Some("") => Ok(0),
         Some(v) => v.parse::<u16>().ok().filter(|d| *d <= 232).ok_or_else(|| NodeError::BadDomainId(v.to_string())),
     }
+}
+
+/// The DDS domain from the `ROS_DOMAIN_ID` environment variable (see [`domain_id_from`]).
+pub fn domain_id_from_env() -> Result<u16, NodeError> {
+    domain_id_from(std::env::var("ROS_DOMAIN_ID").ok().as_deref())
 }
 
 /// The ROS type name `pkg/msg/Type` as (`pkg`, `Type`).
@@ -130,10 +170,27 @@ impl GapNode {
     /// (overridden by `__ns`) on domain `domain_id` (see [`domain_id_from`]), declares the
     /// command line's parameters, and spawns its spinner on the current tokio runtime.
     pub fn new(default_name: &str, default_namespace: &str, args: RosArgs, domain_id: u16) -> Result<Self, NodeError> {
+        Self::with_parameters(default_name, default_namespace, args, domain_id, Vec::new())
+    }
+
+    /// [`GapNode::new`] that also declares the node's own parameters `declared` (name, value),
+    /// so `ros2 param list/get` show them; a command-line value of the same name overrides
+    /// the given one.
+    pub fn with_parameters(
+        default_name: &str,
+        default_namespace: &str,
+        args: RosArgs,
+        domain_id: u16,
+        declared: Vec<(String, ParameterValue)>,
+    ) -> Result<Self, NodeError> {
         let runtime = tokio::runtime::Handle::try_current().map_err(|_| NodeError::NoRuntime)?;
         let name = args.node_name_or(default_name).to_string();
         let namespace = args.namespace_or(default_namespace);
-        let params = args.parameters_for(&namespace, &name, |p| std::fs::read_to_string(p))?;
+        let mut params = declared;
+        for (pname, value) in args.parameters_for(&namespace, &name, |p| std::fs::read_to_string(p))? {
+            params.retain(|(n, _)| *n != pname);
+            params.push((pname, value));
+        }
         let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
             .map_err(|e| NodeError::Context(format!("{e:?}")))?;
         let node_name = NodeName::new(&namespace, &name)
@@ -162,8 +219,7 @@ impl GapNode {
 
     /// [`GapNode::new`] with the domain from the `ROS_DOMAIN_ID` environment variable.
     pub fn from_env(default_name: &str, default_namespace: &str, args: RosArgs) -> Result<Self, NodeError> {
-        let domain = domain_id_from(std::env::var("ROS_DOMAIN_ID").ok().as_deref())?;
-        Self::new(default_name, default_namespace, args, domain)
+        Self::new(default_name, default_namespace, args, domain_id_from_env()?)
     }
 
     pub fn name(&self) -> &str {
@@ -268,6 +324,42 @@ impl GapNode {
             .map_err(|e| NodeError::Entity { what: "client", name: ros_name.to_string(), reason: format!("{e:?}") })
     }
 
+    /// An action server of `A` at `name` (resolved and remapped), with [`qos::action_server`].
+    #[allow(clippy::type_complexity)]
+    pub fn action_server<A: gap_msgs::Action>(
+        &self,
+        name: &str,
+        mapping: ServiceMapping,
+    ) -> Result<ActionServer<Wire<A::Goal>, Wire<A::Result>, Wire<A::Feedback>>, NodeError> {
+        let ros_name = self.ros_name("action", name)?;
+        let (pkg, ty) = split_type_name(A::TYPE_NAME)?;
+        self.lock()
+            .create_action_server(mapping, &ros_name, &ActionTypeName::new(pkg, ty), qos::action_server())
+            .map_err(|e| NodeError::Entity {
+                what: "action server",
+                name: ros_name.to_string(),
+                reason: format!("{e:?}"),
+            })
+    }
+
+    /// An action client of `A` for `name` (resolved and remapped), with [`qos::action_client`].
+    #[allow(clippy::type_complexity)]
+    pub fn action_client<A: gap_msgs::Action>(
+        &self,
+        name: &str,
+        mapping: ServiceMapping,
+    ) -> Result<ActionClient<Wire<A::Goal>, Wire<A::Result>, Wire<A::Feedback>>, NodeError> {
+        let ros_name = self.ros_name("action", name)?;
+        let (pkg, ty) = split_type_name(A::TYPE_NAME)?;
+        self.lock()
+            .create_action_client(mapping, &ros_name, &ActionTypeName::new(pkg, ty), qos::action_client())
+            .map_err(|e| NodeError::Entity {
+                what: "action client",
+                name: ros_name.to_string(),
+                reason: format!("{e:?}"),
+            })
+    }
+
     /// Whether the DDS entities of service `fq_name` (absolute, already resolved) are
     /// discovered: someone reads `rq/<name>Request` and someone writes `rr/<name>Reply`.
     pub fn service_discovered(&self, fq_name: &str) -> bool {
@@ -299,12 +391,23 @@ mod tests {
         assert_eq!(qos::latched().history, History::KeepLast { depth: 1 });
         assert!(matches!(qos::services().reliability, Reliability::Reliable { .. }));
         assert_eq!(qos::reliable().durability, Durability::Volatile);
+        assert_eq!(qos::tf().history, History::KeepLast { depth: 100 });
+        assert_eq!(
+            (qos::clock().reliability, qos::clock().history),
+            (Reliability::BestEffort, History::KeepLast { depth: 1 })
+        );
+        assert_eq!(qos::action_server().status_publisher, qos::latched());
+        assert_eq!(qos::action_client().status_subscription, qos::latched());
     }
 
     #[test]
     fn type_names_split() {
         assert_eq!(split_type_name("gap_msgs/srv/CallTool").unwrap(), ("gap_msgs", "CallTool"));
         assert!(split_type_name("CallTool").is_err());
+        assert_eq!(
+            split_type_name("control_msgs/action/FollowJointTrajectory").unwrap(),
+            ("control_msgs", "FollowJointTrajectory")
+        );
     }
 
     #[test]

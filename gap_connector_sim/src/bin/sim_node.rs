@@ -1,91 +1,104 @@
-//! `sim_node`: the embedded simulator as a ROS 2 robot driver stack.
+//! `sim_node`: the embedded simulator as a ROS 2 robot driver stack, with its tools served as
+//! CallTool services.
 //!
 //! ```text
-//! sim_node [--sim FAMILY/TASK[:SEED]] [--ros-args -r __ns:=/x -r __node:=name -r from:=to -p name:=value]
+//! sim_node [--sim FAMILY/TASK[:SEED]] [--ros-args -r __ns:=/x -r __node:=name -r from:=to -p name:=value --params-file f.yaml]
 //! ```
 //!
 //! Default task `tabletop/pick_place/0:1`, node name `sim_node`, DDS domain from
-//! `ROS_DOMAIN_ID` (0 if unset). See `gap_connector_sim::ros` for topics, actions and
-//! parameters. Stops on Ctrl-C / SIGTERM.
+//! `ROS_DOMAIN_ID` (0 if unset), service mapping from `RMW_IMPLEMENTATION` (parameter
+//! `service_mapping` overrides it). See `gap_connector_sim::ros` for topics, actions and
+//! parameters; every `robot.*`, `sim.*` and `perception.*` tool is served at
+//! `/gap/tool/<namespace>/<function>` and listed on `/gap/tool_catalog`. Stops on Ctrl-C /
+//! SIGTERM. Exit codes: 0 stopped, 1 failed, 2 bad command line.
 
 use std::process::ExitCode;
+use std::sync::Arc;
 
-use gap_connector_sim::ros::args::RosArgs;
 use gap_connector_sim::ros::{DriverConfig, DriverError, run_driver};
 use gap_connector_sim::{SimConnector, SimSpec};
-use ros2_client::{Context, ContextOptions, NodeName, NodeOptions};
+use gap_core::ToolRegistry;
+use gap_ros::node::{GapNode, domain_id_from_env};
+use gap_ros::tool_server::{serve_registry, service_mapping_from_env};
 
-const USAGE: &str =
-    "usage: sim_node [--sim FAMILY/TASK[:SEED]] [--ros-args -r __ns:=/x -r __node:=name -r from:=to -p name:=value]";
+const NODE_NAME: &str = "sim_node";
+const USAGE: &str = "usage: sim_node [--sim FAMILY/TASK[:SEED]] [--ros-args -r __ns:=/x -r __node:=name -r from:=to -p name:=value --params-file f.yaml]";
 
-fn domain_id() -> Result<u16, DriverError> {
-    match std::env::var("ROS_DOMAIN_ID") {
-        Ok(v) if !v.trim().is_empty() => v
-            .trim()
-            .parse::<u16>()
-            .ok()
-            .filter(|d| *d <= 232)
-            .ok_or_else(|| DriverError::Args(format!("ROS_DOMAIN_ID `{v}` is not a domain id (0..=232)"))),
-        _ => Ok(0),
+/// Why `sim_node` stopped.
+#[derive(Debug, thiserror::Error)]
+enum Failure {
+    /// A bad command line or parameter (exit 2).
+    #[error("{0}")]
+    Usage(DriverError),
+    /// Anything else (exit 1).
+    #[error("{0}")]
+    Run(String),
+}
+
+impl From<DriverError> for Failure {
+    fn from(e: DriverError) -> Self {
+        match e {
+            DriverError::Args(_) | DriverError::RosArgs(_) | DriverError::Param { .. } => Failure::Usage(e),
+            other => Failure::Run(other.to_string()),
+        }
     }
 }
 
-async fn run() -> Result<(), DriverError> {
-    let argv: Vec<String> = std::env::args().skip(1).collect();
-    let (own, ros) = RosArgs::split(&argv)?;
-    let mut spec_text = "tabletop/pick_place/0:1".to_string();
-    let mut it = own.into_iter();
+/// The simulator spec from the node's own (non-ROS) arguments; `None` for `--help`.
+fn spec_text(own: &[String]) -> Result<Option<String>, DriverError> {
+    let mut spec = "tabletop/pick_place/0:1".to_string();
+    let mut it = own.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
             "--sim" => {
-                spec_text = it.next().ok_or_else(|| DriverError::Args(format!("--sim needs a value\n{USAGE}")))?
+                spec = it.next().cloned().ok_or_else(|| DriverError::Args(format!("--sim needs a value\n{USAGE}")))?
             }
-            "-h" | "--help" => {
-                println!("{USAGE}");
-                return Ok(());
-            }
-            other => {
-                if let Some(v) = other.strip_prefix("--sim=") {
-                    spec_text = v.to_string();
-                } else {
-                    return Err(DriverError::Args(format!("unknown argument `{other}`\n{USAGE}")));
-                }
-            }
+            "-h" | "--help" => return Ok(None),
+            other => match other.strip_prefix("--sim=") {
+                Some(v) => spec = v.to_string(),
+                None => return Err(DriverError::Args(format!("unknown argument `{other}`\n{USAGE}"))),
+            },
         }
     }
-    let mut config = DriverConfig { remaps: ros.remaps.clone(), ..DriverConfig::default() };
-    let ns = ros.namespace.clone().unwrap_or_else(|| "/".into());
-    let name = ros.node_name.clone().unwrap_or_else(|| "sim_node".into());
-    let fq = format!("{}/{name}", ns.trim_end_matches('/'));
-    for (k, v) in ros.file_params(&fq)?.iter().chain(&ros.params) {
-        config.set_param(k, v)?;
-    }
-    let spec = SimSpec::parse(&spec_text)?;
-    let connector = SimConnector::start(spec)?;
+    Ok(Some(spec))
+}
 
-    let context = Context::with_options(ContextOptions::new().domain_id(domain_id()?))
-        .map_err(|e| DriverError::Dds(format!("creating the DDS participant: {e:?}")))?;
-    let node_name =
-        NodeName::new(&ns, &name).map_err(|e| DriverError::Args(format!("node name {ns} {name}: {e:?}")))?;
-    let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
-    for (k, v) in config.parameters() {
-        options = options.declare_parameter(k, v);
+async fn run() -> Result<(), Failure> {
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    let ros = gap_ros::args::parse(&argv).map_err(DriverError::from)?;
+    let Some(spec_text) = spec_text(&ros.user_args)? else {
+        println!("{USAGE}");
+        return Ok(());
+    };
+    // The driver's parameters: defaults, then the command line (files and -p, in order).
+    let mut config = DriverConfig { service_mapping: service_mapping_from_env(), ..DriverConfig::default() };
+    let params = ros
+        .parameters_for(&ros.namespace_or("/"), ros.node_name_or(NODE_NAME), |p| std::fs::read_to_string(p))
+        .map_err(DriverError::from)?;
+    for (name, value) in &params {
+        config.set_param(name, value)?;
     }
-    let mut node =
-        context.new_node(node_name, options).map_err(|e| DriverError::Dds(format!("creating the node: {e:?}")))?;
-    let spinner = node.spinner().map_err(|e| DriverError::Dds(format!("node spinner: {e:?}")))?;
-    tokio::spawn(async move {
-        if let Err(e) = spinner.spin().await {
-            tracing::error!("the ROS 2 spinner stopped: {e:?}");
-        }
-    });
+    let spec = SimSpec::parse(&spec_text).map_err(DriverError::from)?;
+    let connector = SimConnector::start(spec).map_err(DriverError::from)?;
+
+    let domain = domain_id_from_env().map_err(|e| Failure::Usage(e.into()))?;
+    let node = GapNode::with_parameters(NODE_NAME, "/", ros, domain, config.parameters()).map_err(DriverError::from)?;
+
+    // Every simulator tool as a CallTool service, plus the catalog.
+    let mut registry = ToolRegistry::new();
+    connector.register_tools(&mut registry).map_err(|e| Failure::Run(format!("registering the tools: {e}")))?;
+    let tools = serve_registry(&node, Arc::new(registry), &[], config.service_mapping)
+        .map_err(|e| Failure::Run(format!("serving the tools: {e}")))?;
+
     let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .map_err(|e| DriverError::Args(format!("installing the SIGTERM handler: {e}")))?;
-    tokio::select! {
-        r = run_driver(&connector, &mut node, config) => r,
+        .map_err(|e| Failure::Run(format!("installing the SIGTERM handler: {e}")))?;
+    let result = tokio::select! {
+        r = run_driver(&connector, &node, config) => r.map_err(Failure::from),
         _ = tokio::signal::ctrl_c() => Ok(()),
         _ = term.recv() => Ok(()),
-    }
+    };
+    drop(tools);
+    result
 }
 
 fn main() -> ExitCode {
@@ -99,7 +112,11 @@ fn main() -> ExitCode {
     };
     match rt.block_on(run()) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
+        Err(e @ Failure::Usage(_)) => {
+            eprintln!("sim_node: {e}");
+            ExitCode::from(2)
+        }
+        Err(e @ Failure::Run(_)) => {
             eprintln!("sim_node: {e}");
             ExitCode::FAILURE
         }

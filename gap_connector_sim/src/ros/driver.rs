@@ -7,6 +7,7 @@ use std::time::Duration as StdDuration;
 use futures::StreamExt;
 use futures::stream::FuturesUnordered;
 use gap_msgs::builtin_interfaces::Time;
+use gap_msgs::control_msgs::action::{FollowJointTrajectory, GripperCommand};
 use gap_msgs::control_msgs::{
     FollowJointTrajectoryFeedback, FollowJointTrajectoryGoal, FollowJointTrajectoryResult, GripperCommandFeedback,
     GripperCommandGoal, GripperCommandResult,
@@ -16,17 +17,16 @@ use gap_msgs::sensor_msgs::{CameraInfo, Image, JointState, distortion_models, im
 use gap_msgs::std_msgs::Header;
 use gap_msgs::tf2_msgs::TFMessage;
 use gap_msgs::trajectory_msgs::JointTrajectoryPoint;
+use gap_ros::node::{GapNode, Wire, qos};
 use nalgebra::Isometry3;
-use ros2_client::action::{ActionServerQosPolicies, ExecutingGoalHandle, GoalEndStatus, GoalId};
-use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::{
-    ActionTypeName, AsyncActionServer, MessageTypeName, Name, Node, Publisher, QosProfile, ServiceMapping,
-};
+use ros2_client::action::{ExecutingGoalHandle, GoalEndStatus, GoalId};
+use ros2_client::qos::History;
+use ros2_client::{AsyncActionServer, Publisher};
 use tokio::sync::mpsc;
 
 use super::frames::{self, FrameTree};
 use super::trajectory::{self, Running, Tolerances, Verdict};
-use super::{DriverConfig, DriverError, GripperPosition, Mapping, Wire, args};
+use super::{DriverConfig, DriverError, GripperPosition};
 use crate::camera::{CameraFrame, RenderRequest};
 use crate::connector::{SimConnector, SimHandle, SimState};
 use crate::kinematics::{ARM_DOF, ArmJoints};
@@ -62,56 +62,6 @@ const WRIST_CAMERA: (&str, &str) = ("robot0_eye_in_hand", "panda_hand");
 
 fn dds<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> DriverError + '_ {
     move |e| DriverError::Dds(format!("{what}: {e:?}"))
-}
-
-fn sensor_qos() -> QosProfile {
-    QosProfile::subscription_default().history(History::KeepLast { depth: 5 })
-}
-
-fn reliable(depth: usize) -> QosProfile {
-    QosProfile::publisher_default().reliability_reliable(WhenFull::DEFAULT).history(History::KeepLast { depth })
-}
-
-/// `pkg/msg/Type` → (`pkg`, `Type`).
-fn split_type(type_name: &str) -> (&str, &str) {
-    let pkg = type_name.split('/').next().unwrap_or_default();
-    let ty = type_name.rsplit('/').next().unwrap_or_default();
-    (pkg, ty)
-}
-
-struct Names {
-    namespace: String,
-    node: String,
-    remaps: Vec<(String, String)>,
-}
-
-impl Names {
-    fn resolve(&self, name: &str) -> Result<Name, DriverError> {
-        let full = args::resolve(name, &self.namespace, &self.node, &self.remaps)?;
-        Name::parse(&full).map_err(dds(&full))
-    }
-}
-
-fn publisher<M: gap_msgs::Message>(
-    node: &mut Node,
-    names: &Names,
-    name: &str,
-    qos: &QosProfile,
-) -> Result<Publisher<M>, DriverError> {
-    let (pkg, ty) = split_type(M::TYPE_NAME);
-    let topic = node.create_topic(&names.resolve(name)?, MessageTypeName::new(pkg, ty), qos).map_err(dds(name))?;
-    node.create_publisher::<M>(&topic, None).map_err(dds(name))
-}
-
-fn action_qos() -> ActionServerQosPolicies {
-    let service = reliable(10);
-    ActionServerQosPolicies {
-        goal_service: service.clone(),
-        result_service: service.clone(),
-        cancel_service: service,
-        feedback_publisher: reliable(10),
-        status_publisher: reliable(1).durability(Durability::TransientLocal),
-    }
 }
 
 /// What the tick loop asks of the simulator thread.
@@ -268,62 +218,36 @@ struct ActiveGrip {
 
 /// Runs the driver on `node` until an unrecoverable error: creates the publishers and action
 /// servers described in [the module docs](super), then steps the simulator in real time. The
-/// caller creates the node (with [`DriverConfig::parameters`] declared) and spawns its spinner.
-pub async fn run_driver(connector: &SimConnector, node: &mut Node, config: DriverConfig) -> Result<(), DriverError> {
-    let fq = node.fully_qualified_name();
-    let names = Names {
-        namespace: node.namespace().to_string(),
-        node: fq.rsplit('/').next().unwrap_or("sim_node").to_string(),
-        remaps: config.remaps.clone(),
-    };
+/// caller creates the node (with [`DriverConfig::parameters`] declared); names are resolved
+/// and remapped by the node's command line.
+pub async fn run_driver(connector: &SimConnector, node: &GapNode, config: DriverConfig) -> Result<(), DriverError> {
     let sim = connector.handle().clone();
 
-    let js_pub = publisher::<JointState>(node, &names, "joint_states", &sensor_qos())?;
-    let tf_pub = publisher::<TFMessage>(node, &names, "/tf", &reliable(100))?;
-    let tf_static_pub =
-        publisher::<TFMessage>(node, &names, "/tf_static", &reliable(1).durability(Durability::TransientLocal))?;
-    let clock_pub = if config.publish_clock {
-        Some(publisher::<Clock>(node, &names, "/clock", &QosProfile::subscription_default())?)
-    } else {
-        None
-    };
+    let js_pub = node.publisher::<JointState>("joint_states", qos::sensor_data())?;
+    let tf_pub = node.publisher::<TFMessage>("/tf", qos::tf())?;
+    let tf_static_pub = node.publisher::<TFMessage>("/tf_static", qos::latched())?;
+    let clock_pub = if config.publish_clock { Some(node.publisher::<Clock>("/clock", qos::clock())?) } else { None };
     let mut cams = Vec::new();
     for c in &config.cameras {
         cams.push(CameraPubs {
             name: c.clone(),
-            rgb: publisher::<Image>(node, &names, &format!("{c}/image_raw"), &sensor_qos())?,
+            rgb: node.publisher::<Image>(&format!("{c}/image_raw"), qos::sensor_data())?,
             depth: if config.publish_depth {
-                Some(publisher::<Image>(node, &names, &format!("{c}/depth/image_raw"), &sensor_qos())?)
+                Some(node.publisher::<Image>(&format!("{c}/depth/image_raw"), qos::sensor_data())?)
             } else {
                 None
             },
-            info: publisher::<CameraInfo>(node, &names, &format!("{c}/camera_info"), &reliable(5))?,
+            info: node.publisher::<CameraInfo>(
+                &format!("{c}/camera_info"),
+                qos::reliable().history(History::KeepLast { depth: 5 }),
+            )?,
         });
     }
-    let mapping = match config.service_mapping {
-        Mapping::Enhanced => ServiceMapping::Enhanced,
-        Mapping::Cyclone => ServiceMapping::Cyclone,
-    };
-    let fjt_name = names.resolve(&format!("{}/follow_joint_trajectory", config.arm_controller))?;
-    let fjt: FjtServer = AsyncActionServer::new(
-        node.create_action_server(
-            mapping,
-            &fjt_name,
-            &ActionTypeName::new("control_msgs", "FollowJointTrajectory"),
-            action_qos(),
-        )
-        .map_err(dds("follow_joint_trajectory"))?,
-    );
-    let grip_name = names.resolve(&format!("{}/gripper_cmd", config.gripper_controller))?;
-    let grip: GripServer = AsyncActionServer::new(
-        node.create_action_server(
-            mapping,
-            &grip_name,
-            &ActionTypeName::new("control_msgs", "GripperCommand"),
-            action_qos(),
-        )
-        .map_err(dds("gripper_cmd"))?,
-    );
+    let mapping = config.service_mapping;
+    let fjt_name = format!("{}/follow_joint_trajectory", config.arm_controller);
+    let fjt: FjtServer = AsyncActionServer::new(node.action_server::<FollowJointTrajectory>(&fjt_name, mapping)?);
+    let grip_name = format!("{}/gripper_cmd", config.gripper_controller);
+    let grip: GripServer = AsyncActionServer::new(node.action_server::<GripperCommand>(&grip_name, mapping)?);
 
     // Static frames, once (latched).
     let cameras = config.cameras.clone();
@@ -353,7 +277,12 @@ pub async fn run_driver(connector: &SimConnector, node: &mut Node, config: Drive
     let (cmd_tx, cmd_rx) = mpsc::channel::<Cmd>(COMMAND_QUEUE);
     let (fin_tx, fin_rx) = mpsc::channel::<Finished>(FINISHED_QUEUE);
     let (img_tx, img_rx) = mpsc::channel::<(Time, Vec<CameraFrame>)>(1);
-    tracing::info!("sim_node driving {} on {} and {}", connector.spec(), fjt_name, grip_name);
+    tracing::info!(
+        "sim_node driving {} on {} and {}",
+        connector.spec(),
+        node.resolve(&fjt_name)?,
+        node.resolve(&grip_name)?
+    );
 
     let ticker = tick_loop(TickCtx {
         sim: &sim,

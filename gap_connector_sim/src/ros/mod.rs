@@ -1,18 +1,18 @@
 //! The simulator as a ROS 2 robot driver stack (`ros2 run gap_connector_sim sim_node`).
 //!
-//! [`run_driver`] puts on an existing `ros2_client::Node` what a real arm's drivers (a
+//! [`run_driver`] puts on an existing [`gap_ros::node::GapNode`] what a real arm's drivers (a
 //! ros2_control `JointTrajectoryController`, a gripper action controller, camera drivers,
 //! `robot_state_publisher`, a simulator clock) would:
 //!
-//! | name (default, relative to the node namespace unless absolute) | type | QoS |
+//! | name (default, relative to the node namespace unless absolute; remappable) | type | QoS (`gap_ros::node::qos`) |
 //! |---|---|---|
-//! | `joint_states` at `joint_state_rate` (50 Hz) | sensor_msgs/msg/JointState (9 joints, position, velocity, effort) | sensor data: best effort, keep last 5 |
+//! | `joint_states` at `joint_state_rate` (50 Hz) | sensor_msgs/msg/JointState (9 joints, position, velocity, effort) | `sensor_data`: best effort, keep last 5 |
 //! | `<cam>/image_raw`, `<cam>/depth/image_raw` at `camera_rate` (10 Hz) | sensor_msgs/msg/Image (`rgb8`, `32FC1` metres) | sensor data |
 //! | `<cam>/camera_info` | sensor_msgs/msg/CameraInfo (plumb_bob, zero distortion) | reliable, keep last 5 |
-//! | `/tf` (with every joint state), `/tf_static` (latched) | tf2_msgs/msg/TFMessage | reliable keep last 100 / reliable transient local keep last 1 |
-//! | `/clock` (every update tick) | rosgraph_msgs/msg/Clock | best effort keep last 1 (rclcpp `ClockQoS`) |
-//! | `<arm_controller>/follow_joint_trajectory` | control_msgs/action/FollowJointTrajectory | action defaults |
-//! | `<gripper_controller>/gripper_cmd` | control_msgs/action/GripperCommand | action defaults |
+//! | `/tf` (with every joint state), `/tf_static` (latched) | tf2_msgs/msg/TFMessage | `tf`: reliable keep last 100 / `latched`: reliable transient local keep last 1 |
+//! | `/clock` (every update tick) | rosgraph_msgs/msg/Clock | `clock`: best effort keep last 1 (rclcpp `ClockQoS`) |
+//! | `<arm_controller>/follow_joint_trajectory` | control_msgs/action/FollowJointTrajectory | `action_server` |
+//! | `<gripper_controller>/gripper_cmd` | control_msgs/action/GripperCommand | `action_server` |
 //!
 //! Cameras are `agentview` and `robot0_eye_in_hand` (the sim's names); frames are described in
 //! [`frames`]. All stamps are **sim time** (the `/clock` value); the node runs the physics in
@@ -36,10 +36,13 @@
 //! `stalled` when the fingers stop short (holding an object) — succeeded when
 //! `gripper_allow_stalling` (default true), aborted otherwise.
 //!
-//! The entry point takes a node the caller created (and whose spinner it runs), so gap_ros's
-//! tool services can share the node. No ROS install is needed: DDS is `ros2-client`/`rustdds`.
+//! The entry point takes a node the caller created (`GapNode` runs its spinner), so the
+//! simulator's tools can be served on the same node: `sim_node` also serves every `robot.*`,
+//! `sim.*` and `perception.*` tool as a `gap_msgs/srv/CallTool` service with a `ToolCatalog`
+//! on `/gap/tool_catalog` (`gap_ros::tool_server::serve_registry`). The command line, name
+//! resolution, remapping, parameters and QoS profiles are gap_ros's. No ROS install is needed:
+//! DDS is `ros2-client`/`rustdds`.
 
-pub mod args;
 pub mod frames;
 pub mod trajectory;
 
@@ -47,19 +50,12 @@ mod driver;
 
 pub use driver::run_driver;
 
+use gap_ros::args::ArgsError;
+use gap_ros::node::NodeError;
 use ros2_client::ParameterValue;
-use serde::de::DeserializeOwned;
-use serde::{Deserialize, Serialize};
+use ros2_client::ServiceMapping;
 
 use crate::error::SimError;
-
-/// A gap_msgs type as a ros2-client [`ros2_client::Message`] (the orphan rule keeps the trait
-/// impl off the gap_msgs types themselves). Serialized exactly as the inner value.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(transparent)]
-pub struct Wire<T>(pub T);
-
-impl<T: Serialize + DeserializeOwned> ros2_client::Message for Wire<T> {}
 
 /// What can stop the driver.
 #[derive(Debug, thiserror::Error)]
@@ -67,6 +63,9 @@ pub enum DriverError {
     /// A bad command line.
     #[error("invalid arguments: {0}")]
     Args(String),
+    /// A bad `--ros-args` section or parameters file.
+    #[error(transparent)]
+    RosArgs(#[from] ArgsError),
     /// A parameter with a bad value.
     #[error("parameter `{name}`: {detail}")]
     Param {
@@ -75,7 +74,10 @@ pub enum DriverError {
         /// What is wrong.
         detail: String,
     },
-    /// Creating or using a DDS entity failed.
+    /// Creating the node or one of its entities failed.
+    #[error(transparent)]
+    Node(#[from] NodeError),
+    /// Using a DDS entity failed.
     #[error("ROS 2 / DDS: {0}")]
     Dds(String),
     /// The simulator failed or stopped.
@@ -90,15 +92,6 @@ pub enum GripperPosition {
     HalfWidth,
     /// Full opening between the fingers (`franka_gripper`).
     Width,
-}
-
-/// Which DDS mapping the action services use.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Mapping {
-    /// Fast DDS / rmw_fastrtps (the Jazzy default). Default.
-    Enhanced,
-    /// rmw_cyclonedds.
-    Cyclone,
 }
 
 /// The driver's settings; each is a node parameter of the same name.
@@ -134,10 +127,9 @@ pub struct DriverConfig {
     pub goal_time_tolerance: f64,
     /// `allow_partial_joints_goal`: accept goals that name only some arm joints.
     pub allow_partial_joints_goal: bool,
-    /// `service_mapping`: `enhanced` (Fast DDS, default) or `cyclone`.
-    pub service_mapping: Mapping,
-    /// Remap rules (`from`, `to`) applied to every topic and action name.
-    pub remaps: Vec<(String, String)>,
+    /// `service_mapping`: `enhanced` (Fast DDS, default), `cyclone` or `basic`, for the action servers
+    /// and the tool services (`sim_node` defaults it from `RMW_IMPLEMENTATION`).
+    pub service_mapping: ServiceMapping,
 }
 
 impl Default for DriverConfig {
@@ -158,17 +150,23 @@ impl Default for DriverConfig {
             goal_tolerance: 0.02,
             goal_time_tolerance: 1.0,
             allow_partial_joints_goal: false,
-            service_mapping: Mapping::Enhanced,
-            remaps: Vec::new(),
+            service_mapping: ServiceMapping::Enhanced,
         }
     }
 }
 
-fn parse_f64(name: &str, v: &str, min_exclusive: f64) -> Result<f64, DriverError> {
-    let x: f64 = v
-        .trim()
-        .parse()
-        .map_err(|_| DriverError::Param { name: name.into(), detail: format!("`{v}` is not a number") })?;
+fn bad_type(name: &str, want: &str, v: &ParameterValue) -> DriverError {
+    DriverError::Param { name: name.into(), detail: format!("{v:?} is not {want}") }
+}
+
+/// A number (a double, an integer or a numeric string) that is finite and > `min_exclusive`.
+fn param_f64(name: &str, v: &ParameterValue, min_exclusive: f64) -> Result<f64, DriverError> {
+    let x = match v {
+        ParameterValue::Double(x) => *x,
+        ParameterValue::Integer(i) => *i as f64,
+        ParameterValue::String(s) => s.trim().parse().map_err(|_| bad_type(name, "a number", v))?,
+        _ => return Err(bad_type(name, "a number", v)),
+    };
     if !x.is_finite() || x <= min_exclusive {
         return Err(DriverError::Param {
             name: name.into(),
@@ -178,36 +176,49 @@ fn parse_f64(name: &str, v: &str, min_exclusive: f64) -> Result<f64, DriverError
     Ok(x)
 }
 
-fn parse_bool(name: &str, v: &str) -> Result<bool, DriverError> {
-    match v.trim().to_ascii_lowercase().as_str() {
-        "true" | "1" | "yes" | "on" => Ok(true),
-        "false" | "0" | "no" | "off" => Ok(false),
-        _ => Err(DriverError::Param { name: name.into(), detail: format!("`{v}` is not a boolean") }),
+/// A boolean (or `true`/`false`/`yes`/`no`/`on`/`off` text, or 0/1).
+fn param_bool(name: &str, v: &ParameterValue) -> Result<bool, DriverError> {
+    match v {
+        ParameterValue::Boolean(b) => Ok(*b),
+        ParameterValue::Integer(0) => Ok(false),
+        ParameterValue::Integer(1) => Ok(true),
+        ParameterValue::String(s) => match s.trim().to_ascii_lowercase().as_str() {
+            "true" | "1" | "yes" | "on" => Ok(true),
+            "false" | "0" | "no" | "off" => Ok(false),
+            _ => Err(bad_type(name, "a boolean", v)),
+        },
+        _ => Err(bad_type(name, "a boolean", v)),
     }
 }
 
-fn parse_list(v: &str) -> Vec<String> {
-    v.trim()
-        .trim_start_matches('[')
-        .trim_end_matches(']')
-        .split(',')
-        .map(|s| s.trim().trim_matches(|c| c == '\'' || c == '"').to_string())
-        .filter(|s| !s.is_empty())
-        .collect()
+fn param_string(name: &str, v: &ParameterValue) -> Result<String, DriverError> {
+    match v {
+        ParameterValue::String(s) => Ok(s.trim().to_string()),
+        _ => Err(bad_type(name, "a string", v)),
+    }
+}
+
+/// A string array (or one name as a string).
+fn param_list(name: &str, v: &ParameterValue) -> Result<Vec<String>, DriverError> {
+    match v {
+        ParameterValue::StringArray(items) => Ok(items.iter().map(|s| s.trim().to_string()).collect()),
+        ParameterValue::String(s) if !s.trim().is_empty() => Ok(vec![s.trim().to_string()]),
+        _ => Err(bad_type(name, "a list of names", v)),
+    }
 }
 
 impl DriverConfig {
-    /// Sets parameter `name` from its command-line text (`-p name:=value`). `use_sim_time` is
-    /// accepted and ignored (this node *is* the clock).
-    pub fn set_param(&mut self, name: &str, value: &str) -> Result<(), DriverError> {
-        let s = |v: &str| v.trim().trim_matches(|c| c == '\'' || c == '"').to_string();
+    /// Sets parameter `name` from its typed value (`-p name:=value`, `--params-file`, as
+    /// parsed by `gap_ros::args`). `use_sim_time` is accepted and ignored (this node *is* the
+    /// clock).
+    pub fn set_param(&mut self, name: &str, value: &ParameterValue) -> Result<(), DriverError> {
         match name {
-            "joint_state_rate" => self.joint_state_rate = parse_f64(name, value, 0.0)?,
-            "camera_rate" => self.camera_rate = parse_f64(name, value, 0.0)?,
-            "update_rate" => self.update_rate = parse_f64(name, value, 0.0)?,
-            "real_time_factor" => self.real_time_factor = parse_f64(name, value, 0.0)?,
+            "joint_state_rate" => self.joint_state_rate = param_f64(name, value, 0.0)?,
+            "camera_rate" => self.camera_rate = param_f64(name, value, 0.0)?,
+            "update_rate" => self.update_rate = param_f64(name, value, 0.0)?,
+            "real_time_factor" => self.real_time_factor = param_f64(name, value, 0.0)?,
             "cameras" => {
-                let cams = parse_list(value);
+                let cams = param_list(name, value)?;
                 if let Some(bad) = cams.iter().find(|c| !crate::scene::CAMERAS.contains(&c.as_str())) {
                     return Err(DriverError::Param {
                         name: name.into(),
@@ -216,12 +227,12 @@ impl DriverConfig {
                 }
                 self.cameras = cams;
             }
-            "publish_depth" => self.publish_depth = parse_bool(name, value)?,
-            "publish_clock" => self.publish_clock = parse_bool(name, value)?,
-            "arm_controller" => self.arm_controller = s(value),
-            "gripper_controller" => self.gripper_controller = s(value),
+            "publish_depth" => self.publish_depth = param_bool(name, value)?,
+            "publish_clock" => self.publish_clock = param_bool(name, value)?,
+            "arm_controller" => self.arm_controller = param_string(name, value)?,
+            "gripper_controller" => self.gripper_controller = param_string(name, value)?,
             "gripper_position" => {
-                self.gripper_position = match s(value).as_str() {
+                self.gripper_position = match param_string(name, value)?.as_str() {
                     "half_width" => GripperPosition::HalfWidth,
                     "width" => GripperPosition::Width,
                     other => {
@@ -232,25 +243,26 @@ impl DriverConfig {
                     }
                 }
             }
-            "gripper_allow_stalling" => self.gripper_allow_stalling = parse_bool(name, value)?,
-            "gripper_goal_tolerance" => self.gripper_goal_tolerance = parse_f64(name, value, 0.0)?,
-            "goal_tolerance" => self.goal_tolerance = parse_f64(name, value, -1.0)?.max(0.0),
-            "goal_time_tolerance" => self.goal_time_tolerance = parse_f64(name, value, 0.0)?,
-            "allow_partial_joints_goal" => self.allow_partial_joints_goal = parse_bool(name, value)?,
+            "gripper_allow_stalling" => self.gripper_allow_stalling = param_bool(name, value)?,
+            "gripper_goal_tolerance" => self.gripper_goal_tolerance = param_f64(name, value, 0.0)?,
+            "goal_tolerance" => self.goal_tolerance = param_f64(name, value, -1.0)?.max(0.0),
+            "goal_time_tolerance" => self.goal_time_tolerance = param_f64(name, value, 0.0)?,
+            "allow_partial_joints_goal" => self.allow_partial_joints_goal = param_bool(name, value)?,
             "service_mapping" => {
-                self.service_mapping = match s(value).as_str() {
-                    "enhanced" | "fastdds" => Mapping::Enhanced,
-                    "cyclone" => Mapping::Cyclone,
+                self.service_mapping = match param_string(name, value)?.as_str() {
+                    "enhanced" | "fastdds" => ServiceMapping::Enhanced,
+                    "cyclone" => ServiceMapping::Cyclone,
+                    "basic" => ServiceMapping::Basic,
                     other => {
                         return Err(DriverError::Param {
                             name: name.into(),
-                            detail: format!("`{other}`: expected enhanced or cyclone"),
+                            detail: format!("`{other}`: expected enhanced, cyclone or basic"),
                         });
                     }
                 }
             }
             "use_sim_time" => {
-                parse_bool(name, value)?;
+                param_bool(name, value)?;
             }
             other => return Err(DriverError::Param { name: other.into(), detail: "unknown parameter".into() }),
         }
@@ -259,7 +271,7 @@ impl DriverConfig {
 
     /// The parameters with their current values, for declaring them on the node (so
     /// `ros2 param list/get` show them).
-    pub fn parameters(&self) -> Vec<(&'static str, ParameterValue)> {
+    pub fn parameters(&self) -> Vec<(String, ParameterValue)> {
         use ParameterValue as P;
         vec![
             ("joint_state_rate", P::Double(self.joint_state_rate)),
@@ -290,13 +302,17 @@ impl DriverConfig {
                 "service_mapping",
                 P::String(
                     match self.service_mapping {
-                        Mapping::Enhanced => "enhanced",
-                        Mapping::Cyclone => "cyclone",
+                        ServiceMapping::Enhanced => "enhanced",
+                        ServiceMapping::Cyclone => "cyclone",
+                        ServiceMapping::Basic => "basic",
                     }
                     .into(),
                 ),
             ),
         ]
+        .into_iter()
+        .map(|(n, v): (&str, ParameterValue)| (n.to_string(), v))
+        .collect()
     }
 }
 
@@ -304,21 +320,38 @@ impl DriverConfig {
 mod tests {
     use super::*;
 
+    /// A parameter as `-p name:=text` gives it.
+    fn set(c: &mut DriverConfig, name: &str, text: &str) -> Result<(), DriverError> {
+        c.set_param(name, &gap_ros::args::parse_param_value(name, text)?)
+    }
+
     #[test]
     fn params_parse_and_reject_bad_values() {
         let mut c = DriverConfig::default();
-        c.set_param("joint_state_rate", "100").unwrap();
-        c.set_param("cameras", "[agentview]").unwrap();
-        c.set_param("gripper_position", "width").unwrap();
-        c.set_param("publish_depth", "false").unwrap();
+        set(&mut c, "joint_state_rate", "100").unwrap();
+        set(&mut c, "camera_rate", "5.5").unwrap();
+        set(&mut c, "cameras", "[agentview]").unwrap();
+        set(&mut c, "gripper_position", "width").unwrap();
+        set(&mut c, "publish_depth", "false").unwrap();
+        set(&mut c, "publish_clock", "no").unwrap();
+        set(&mut c, "service_mapping", "cyclone").unwrap();
+        set(&mut c, "use_sim_time", "true").unwrap();
         assert_eq!(c.joint_state_rate, 100.0);
+        assert_eq!(c.camera_rate, 5.5);
         assert_eq!(c.cameras, vec!["agentview".to_string()]);
         assert_eq!(c.gripper_position, GripperPosition::Width);
-        assert!(!c.publish_depth);
-        assert!(c.set_param("joint_state_rate", "-3").is_err());
-        assert!(c.set_param("joint_state_rate", "fast").is_err());
-        assert!(c.set_param("cameras", "[nope]").is_err());
-        assert!(c.set_param("bogus", "1").is_err());
+        assert!(!c.publish_depth && !c.publish_clock);
+        assert_eq!(c.service_mapping, ServiceMapping::Cyclone);
+        set(&mut c, "cameras", "robot0_eye_in_hand").unwrap();
+        assert_eq!(c.cameras, vec!["robot0_eye_in_hand".to_string()]);
+        assert!(set(&mut c, "joint_state_rate", "-3").is_err());
+        assert!(set(&mut c, "joint_state_rate", "fast").is_err());
+        assert!(set(&mut c, "publish_depth", "maybe").is_err());
+        assert!(set(&mut c, "arm_controller", "3").is_err());
+        assert!(set(&mut c, "cameras", "[nope]").is_err());
+        assert!(set(&mut c, "bogus", "1").is_err());
         assert_eq!(c.parameters().len(), 16);
+        let p = c.parameters();
+        assert!(p.contains(&("service_mapping".to_string(), ParameterValue::String("cyclone".into()))));
     }
 }
