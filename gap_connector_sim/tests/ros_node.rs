@@ -310,11 +310,8 @@ async fn sim_node_serves_its_tools_over_call_tool() {
     let mut registry = ToolRegistry::new();
     let options = RemoteOptions { call_timeout: Duration::from_secs(20), ..Default::default() };
     // `robot.*` / `sim.*` are reserved to connectors; the rest (perception.*) are builtin.
-    let (connector, other): (Vec<_>, Vec<_>) =
-        catalog.tools.iter().cloned().partition(|t| t.name.starts_with("robot.") || t.name.starts_with("sim."));
-    let provider = Provider::Connector("sim_node".into());
-    remote_tools::register_remote(&mut registry, &node, &connector, provider, options.clone()).expect("register");
-    remote_tools::register_remote(&mut registry, &node, &other, Provider::Builtin, options).expect("register");
+    remote_tools::register_remote(&mut registry, &node, &catalog.tools, Provider::Builtin, options).expect("register");
+    assert!(matches!(registry.provider("robot.get_ee_pose"), Some(Provider::Connector(_))));
     let registry = Arc::new(registry);
     let call = |tool: &'static str| {
         let r = registry.clone();

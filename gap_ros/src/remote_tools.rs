@@ -254,8 +254,9 @@ impl Tool for RemoteTool {
     }
 }
 
-/// Registers each catalog entry as a [`RemoteTool`] under `provider`; returns the names
-/// registered. Stops at the first entry the registry refuses (name rules, collisions).
+/// Registers each catalog entry as a [`RemoteTool`] under `provider` (`robot.*`/`sim.*` under a
+/// remote connector provider); returns the names registered. Stops at the first entry the
+/// registry refuses (name rules, collisions).
 pub fn register_remote(
     registry: &mut ToolRegistry,
     node: &GapNode,
@@ -267,8 +268,19 @@ pub fn register_remote(
     let mut names = Vec::new();
     for info in infos {
         let tool = RemoteTool::new(node, info, options.clone())?;
-        registry.register(Arc::new(tool), provider.clone())?;
+        registry.register(Arc::new(tool), provider_for(&info.name, &provider))?;
         names.push(info.name.clone());
     }
     Ok(names)
+}
+
+/// Tools in the reserved `robot.`/`sim.` namespaces are a remote connector's, whatever
+/// `provider` says, so a catalog from a driver node registers in one call.
+fn provider_for(tool: &str, provider: &Provider) -> Provider {
+    let reserved = tool.split_once('.').is_some_and(|(ns, _)| gap_core::registry::RESERVED_NAMESPACES.contains(&ns));
+    match provider {
+        Provider::Connector(_) => provider.clone(),
+        _ if reserved => Provider::Connector("ros".into()),
+        _ => provider.clone(),
+    }
 }
