@@ -9,6 +9,7 @@ use gap_core::ToolRegistry;
 use gap_executor::cli::{self, AttachSim, RunArgs};
 
 mod check;
+mod registry;
 mod skills;
 #[cfg(feature = "sim")]
 mod sweep;
@@ -38,6 +39,9 @@ enum Command {
     Tools(tools::ToolsCommand),
     /// Shows which bundles can run on this machine (GPU, env vars, weights) and why not.
     Check(skills::RegistryArgs),
+    /// Creates, adds, removes and lists user skill registries.
+    #[command(subcommand)]
+    Registry(registry::RegistryCommand),
 }
 
 fn attach_sim() -> Option<AttachSim> {
@@ -78,6 +82,7 @@ fn main() -> ExitCode {
             Command::Skills(command) => skills_command(command).await,
             Command::Tools(command) => tools::run(command, attach_sim()).await,
             Command::Check(args) => check::run(&args),
+            Command::Registry(command) => registry::run(command),
         }
     })
 }

@@ -2,6 +2,7 @@
 #![allow(clippy::unwrap_used, reason = "test fixtures fail loudly by design")]
 
 mod architecture;
+mod registry_cli;
 mod run;
 mod sim_runs;
 mod skills_cli;

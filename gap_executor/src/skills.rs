@@ -15,6 +15,7 @@
 pub mod discovery;
 pub mod manifest;
 pub mod refs;
+pub mod user_config;
 
 use std::path::{Path, PathBuf};
 
