@@ -47,6 +47,7 @@ pub mod msgpack;
 pub mod registry;
 pub mod ros;
 pub mod stream;
+pub mod testing;
 pub mod tool;
 pub mod types;
 pub mod value;

@@ -372,3 +372,21 @@ fn register_api(engine: &mut Engine) {
         })
         .register_fn("to_string", |s: &mut StreamHandle| format!("{s:?}"));
 }
+
+/// Runs one script's `run(ctx, inputs)` outside a graph, against `registry` — for unit tests of
+/// skill scripts with [`gap_core::testing::FakeTools`]. Same sandbox and budgets as in a run.
+pub async fn run_script_file(
+    file: &Path,
+    inputs: ValueMap,
+    registry: std::sync::Arc<gap_core::ToolRegistry>,
+) -> Result<ValueMap, ExecError> {
+    let file = file.to_path_buf();
+    let name = file.display().to_string();
+    let ctx = ToolContext::new("test.script", registry, gap_core::CancellationToken::new());
+    let handle = tokio::runtime::Handle::current();
+    tokio::task::spawn_blocking(move || {
+        ScriptRuntime::new(ScriptLimits::default()).run_blocking(&file, &name, ctx, inputs, handle).map(|o| o.value)
+    })
+    .await
+    .map_err(|e| ExecError::pipeline(format!("script task panicked: {e}")))?
+}

@@ -8,5 +8,6 @@ mod cli_run_graph;
 mod examples_validate;
 mod executor_semantics;
 mod skill_refs;
+mod skill_scripts;
 mod trace_layout;
 mod validation;
