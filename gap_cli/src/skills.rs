@@ -18,7 +18,7 @@ use crate::table;
 pub struct RegistryArgs {
     /// A skill registry directory (with skills/, tools/, policies/); repeatable. Replaces
     /// GAP_SKILLS_PATH, the user registries and the shipped skills/.
-    #[arg(long = "skills", value_name = "PATH")]
+    #[arg(long = "skills", visible_alias = "registry", value_name = "PATH")]
     pub skills: Vec<PathBuf>,
 }
 

@@ -40,7 +40,7 @@ pub struct SweepArgs {
     #[arg(long, default_value = "warn", value_parser = ["off", "warn", "raise"])]
     pub checkpoints: String,
     /// Skill registry directories passed to every trial (see `gap run --skills`).
-    #[arg(long = "skills", value_name = "PATH")]
+    #[arg(long = "skills", visible_alias = "registry", value_name = "PATH")]
     pub skills: Vec<PathBuf>,
 }
 

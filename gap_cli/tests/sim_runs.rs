@@ -35,6 +35,8 @@ fn example_pick_place_succeeds_through_gap_run() {
         result["checkpoint_results"].as_array().unwrap().iter().map(|c| c["passed"].as_bool().unwrap()).collect();
     assert!(!passed.is_empty() && passed.iter().all(|p| *p));
     assert!(trace.join("node_data/verify.snapshot/assets/output_cameras_agentview_rgb.png").is_file());
+    // The scripts of the skills the graph used are part of the trace.
+    assert!(trace.join("skills/grasping-top-down/scripts/plan_grasp.rhai").is_file());
 }
 
 #[test]

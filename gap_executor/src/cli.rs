@@ -35,7 +35,7 @@ pub struct RunArgs {
     pub set: Vec<String>,
     /// A skill registry directory (with `skills/`, `tools/`, `policies/`); repeatable. Replaces
     /// `GAP_SKILLS_PATH`, the user registries and the shipped `skills/` (see docs/skills.md).
-    #[arg(long = "skills", value_name = "PATH")]
+    #[arg(long = "skills", visible_alias = "registry", value_name = "PATH")]
     pub skills: Vec<PathBuf>,
     /// Loads a stdio-msgpack tool bundle directory (repeatable).
     #[arg(long = "tools", value_name = "DIR")]

@@ -132,10 +132,11 @@ impl Trace {
         if !wf_file.exists() {
             fs::write(&wf_file, serde_json::to_vec_pretty(&workflow.source)?)?;
         }
-        for sub in ["scripts", "checkpoints"] {
-            let src = workflow.dir.join(sub);
-            if src.is_dir() && !dir.join(sub).exists() {
-                copy_dir(&src, &dir.join(sub))?;
+        copy_sources(&workflow.dir, dir)?;
+        // Subgraphs inlined from `skill:<name>` keep their scripts in the bundle.
+        for (name, sg) in &workflow.subgraphs {
+            if let Some(bundle_dir) = &sg.dir {
+                copy_sources(bundle_dir, &dir.join("skills").join(name))?;
             }
         }
         let header = json!({
@@ -514,6 +515,17 @@ fn write_value_files(dir: &Path, visit: u32, file: &str, prefix: &str, value: &V
         let _ = write_atomic(&dir.join(file), &bytes);
     }
     save_assets(&dir.join("assets"), prefix, value).into_iter().map(|p| format!("assets/{p}")).collect()
+}
+
+/// Copies `scripts/` and `checkpoints/` of `from` into `to`, once (never overwriting).
+fn copy_sources(from: &Path, to: &Path) -> std::io::Result<()> {
+    for sub in ["scripts", "checkpoints"] {
+        let src = from.join(sub);
+        if src.is_dir() && !to.join(sub).exists() {
+            copy_dir(&src, &to.join(sub))?;
+        }
+    }
+    Ok(())
 }
 
 fn copy_dir(src: &Path, dst: &Path) -> std::io::Result<()> {
