@@ -18,6 +18,10 @@
 //! The LangGraph baseline (`benches/langgraph_baseline.py`) runs with the venv of
 //! `scripts/setup_python.sh`; without it the comparison is skipped.
 
+#[path = "../tests/fixtures/counting_loop.rs"]
+mod counting_loop;
+use counting_loop::counting_loop;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
@@ -150,32 +154,9 @@ fn fanout() -> Shape {
     Shape { name: "fanout", unit: "copy", units: FANOUT_COPIES, wf, inputs: ValueMap::new(), check, _dir: dir }
 }
 
-const INC: &str = "fn run(ctx, inputs) { #{ count: inputs.count + 1 } }";
-const ROUTE: &str =
-    "fn run(ctx, inputs) { #{ route: if inputs.count >= inputs.limit { \"stop\" } else { \"again\" } } }";
-
 fn looped() -> Shape {
-    let wf = json!({
-        "version": 3,
-        "nodes": {"step": {"type": "subgraph", "ref": "step_sg"}, "done": {"type": "end", "status": "success"}},
-        "edges": [["START", "step"]],
-        "conditional_edges": {"step": {"router_field": "exit", "mapping": {"again": "step", "stop": "done"}}},
-        "subgraphs": {"step_sg": {
-            "skill": "generic",
-            "inputs": {"count": "int", "limit": "int"},
-            "outputs": {"count": {"$ref": "inc.count"}},
-            "nodes": {
-                "inc": {"type": "script", "script": "scripts/inc.rhai", "inputs": {"count": {"$ref": "in.count"}}},
-                "route": {"type": "router", "script": "scripts/loop.rhai", "inputs": {"count": {"$ref": "inc.count"}, "limit": {"$ref": "in.limit"}}},
-                "again": {"type": "noop"},
-                "stop": {"type": "noop"}
-            },
-            "edges": [["START", "inc"], ["inc", "route"], ["again", "END"], ["stop", "END"]],
-            "conditional_edges": {"route": {"router_field": null, "mapping": {"again": "again", "stop": "stop"}}},
-            "exit": {"router_field": null, "success_values": ["again", "stop"]}
-        }}
-    });
-    let (wf, dir) = load(wf, &[("inc.rhai", INC), ("loop.rhai", ROUTE)]);
+    let (wf, scripts) = counting_loop();
+    let (wf, dir) = load(wf, &scripts);
     let mut inputs = ValueMap::new();
     inputs.insert("count".into(), 0.into());
     inputs.insert("limit".into(), LOOP_ITERATIONS.into());

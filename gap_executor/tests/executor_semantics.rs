@@ -7,6 +7,7 @@ use gap_core::{CancellationToken, ValueMap};
 use gap_executor::ExecutorOptions;
 use serde_json::json;
 
+use crate::fixtures::counting_loop::counting_loop;
 use crate::support::{Log, in_subgraph, registry, run, run_with};
 
 fn opts() -> ExecutorOptions {
@@ -185,43 +186,11 @@ fn run(ctx, inputs) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn loops_across_subgraph_visits_carry_outputs() {
     let log = Arc::new(Log::default());
-    let wf = json!({
-        "version": 3,
-        "nodes": {
-            "step": {"type": "subgraph", "ref": "step_sg"},
-            "done": {"type": "end", "status": "success"}
-        },
-        "edges": [["START", "step"]],
-        "conditional_edges": {"step": {"router_field": "exit", "mapping": {"again": "step", "stop": "done"}}},
-        "subgraphs": {"step_sg": {
-            "skill": "generic",
-            "inputs": {"count": "int", "limit": "int"},
-            "outputs": {"count": {"$ref": "inc.count"}},
-            "nodes": {
-                "inc": {"type": "script", "script": "scripts/inc.rhai", "inputs": {"count": {"$ref": "in.count"}}},
-                "route": {"type": "router", "script": "scripts/loop.rhai", "inputs": {"count": {"$ref": "inc.count"}, "limit": {"$ref": "in.limit"}}},
-                "again": {"type": "noop"},
-                "stop": {"type": "noop"}
-            },
-            "edges": [["START", "inc"], ["inc", "route"], ["again", "END"], ["stop", "END"]],
-            "conditional_edges": {"route": {"router_field": null, "mapping": {"again": "again", "stop": "stop"}}},
-            "exit": {"router_field": null, "success_values": ["again", "stop"]}
-        }}
-    });
+    let (wf, scripts) = counting_loop();
     let mut inputs = ValueMap::new();
     inputs.insert("count".into(), 0.into());
     inputs.insert("limit".into(), 5.into());
-    let inc = "fn run(ctx, inputs) { #{ count: inputs.count + 1 } }";
-    let route = "fn run(ctx, inputs) { #{ route: if inputs.count >= inputs.limit { \"stop\" } else { \"again\" } } }";
-    let ran = run_with(
-        wf,
-        &[("inc.rhai", inc), ("loop.rhai", route)],
-        registry(&log),
-        opts(),
-        inputs,
-        CancellationToken::new(),
-    )
-    .await;
+    let ran = run_with(wf, &scripts, registry(&log), opts(), inputs, CancellationToken::new()).await;
     assert!(ran.outcome.success, "{}", ran.error());
     assert_eq!(ran.outcome.outputs["step_sg"]["count"], gap_core::Value::Int(5));
     assert_eq!(ran.node("step_sg.inc")["visits"], 5);

@@ -2,6 +2,9 @@
 #![allow(clippy::unwrap_used, reason = "test fixtures fail loudly by design")]
 
 mod support;
+mod fixtures {
+    pub mod counting_loop;
+}
 
 mod bundle_stdio;
 mod cli_run_graph;
