@@ -286,9 +286,9 @@ async fn sim_node_honours_ros_args_and_rates() {
 }
 
 /// `sim_node`'s tools, called from another process: found on `/gap/tool_catalog`, registered as
-/// remote tools, called over `CallTool` (small JSON payloads; see gap_ros's
-/// `large_payloads_over_dds` for what rustdds does not deliver yet). The catalog itself (22
-/// tools, ~9 kB of CDR) is a fragmented reliable, transient-local sample, and it arrives.
+/// remote tools, called over `CallTool`. The catalog itself (22 tools, ~9 kB of CDR) is a
+/// fragmented reliable, transient-local sample; gap_ros's `large_payloads_over_dds` covers big
+/// requests and replies.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sim_node_serves_its_tools_over_call_tool() {
     let domain = fresh_domain();

@@ -137,11 +137,10 @@ async fn remote_tools_over_dds() {
     assert_eq!(sums, [100.0, 101.0, 102.0, 103.0]);
 }
 
-/// Samples larger than one RTPS fragment (~1.3 kB) are not delivered between two rustdds
-/// 0.15.1 processes (its DATA_FRAG writer miscounts the submessage length; see
-/// `.cargo/config.toml`). Run with `--ignored` once that is fixed.
+/// Requests and replies far larger than one datagram travel whole: a 150 kB image each way and
+/// a long list. (Fragmented service samples carry inline QoS; rustdds 0.15.1 garbled those until
+/// patches/rustdds-0.15.1-datafrag-inline-qos.patch.)
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-#[ignore = "rustdds 0.15.1 loses fragmented samples"]
 async fn large_payloads_over_dds() {
     let d = domain(2);
     let _server = spawn_server(d, &[]);
