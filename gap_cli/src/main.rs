@@ -69,14 +69,18 @@ async fn skills_command(command: skills::SkillsCommand) -> u8 {
 }
 
 fn main() -> ExitCode {
-    let args = Cli::parse();
+    let (own, ros_args) = cli::split_ros_args(std::env::args().collect());
+    let args = Cli::parse_from(own);
     let Some(command) = args.command else {
         let _ = Cli::command().print_help();
         return ExitCode::from(1);
     };
     cli::main_with(async move {
         match command {
-            Command::Run(run) => cli::run(run, attach_sim(), ToolRegistry::new()).await,
+            Command::Run(mut run) => {
+                run.ros_args = ros_args;
+                cli::run(run, attach_sim(), ToolRegistry::new()).await
+            }
             #[cfg(feature = "sim")]
             Command::Sweep(args) => sweep::run(args).await,
             Command::Skills(command) => skills_command(command).await,

@@ -41,6 +41,17 @@ pub enum CheckpointMode {
     Raise,
 }
 
+impl CheckpointMode {
+    /// `off`, `warn` or `raise` (what `--checkpoints` takes).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CheckpointMode::Off => "off",
+            CheckpointMode::Warn => "warn",
+            CheckpointMode::Raise => "raise",
+        }
+    }
+}
+
 impl std::str::FromStr for CheckpointMode {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {

@@ -61,6 +61,32 @@ pub struct RunArgs {
     /// Prints no per-node progress.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Also uses the tools that ROS 2 nodes serve (listed on `/gap/tool_catalog`, called over
+    /// `CallTool`) and publishes the run's events on `/gap/events`. The DDS domain comes from
+    /// `ROS_DOMAIN_ID`; node name, namespace and remaps from `--ros-args ...` at the end.
+    #[arg(long)]
+    pub ros: bool,
+    /// With `--ros`: how long to wait for the nodes serving the workflow's tools.
+    #[arg(long, value_name = "SECS", default_value_t = 15.0)]
+    pub discover_timeout: f64,
+    /// With `--ros`: the longest one remote tool call may take.
+    #[arg(long, value_name = "SECS", default_value_t = 120.0)]
+    pub tool_timeout: f64,
+    /// The `--ros-args ...` tail of the command line, split off before parsing
+    /// ([`split_ros_args`]).
+    #[arg(skip)]
+    pub ros_args: Vec<String>,
+}
+
+/// Splits a command line (without the program name) at `--ros-args`: the part before is the
+/// program's own, the rest (from `--ros-args` on) is for the ROS node.
+pub fn split_ros_args(argv: Vec<String>) -> (Vec<String>, Vec<String>) {
+    let mut own = argv;
+    let ros = match own.iter().position(|a| a == "--ros-args") {
+        Some(i) => own.split_off(i),
+        None => Vec::new(),
+    };
+    (own, ros)
 }
 
 /// Attaches the embedded simulator for a `--sim` spec: registers its tools and returns its world
@@ -99,12 +125,17 @@ pub fn parse_inputs(pairs: &[String]) -> Result<ValueMap, CliError> {
 }
 
 fn default_trace_dir() -> PathBuf {
+    new_run_dir(Path::new("outputs"))
+}
+
+/// A fresh `run_<YYYYMMDD_HHMMSS>[_i]` directory path under `root` (not created).
+pub fn new_run_dir(root: &Path) -> PathBuf {
     let stamp = chrono::Local::now().format("%Y%m%d_%H%M%S");
-    let base = PathBuf::from("outputs").join(format!("run_{stamp}"));
+    let base = root.join(format!("run_{stamp}"));
     if !base.exists() {
         return base;
     }
-    (1..).map(|i| PathBuf::from("outputs").join(format!("run_{stamp}_{i}"))).find(|p| !p.exists()).unwrap_or(base)
+    (1..).map(|i| root.join(format!("run_{stamp}_{i}"))).find(|p| !p.exists()).unwrap_or(base)
 }
 
 /// Prints one line per finished node to stderr.
@@ -139,11 +170,19 @@ impl RunObserver for ConsoleObserver {
 
 /// Loads the workflow with its placeholders and inlines its `skill:` references.
 pub fn load(args: &RunArgs) -> Result<(Workflow, Option<Arc<SkillRegistry>>), CliError> {
-    let placeholders = parse_pairs(&args.set, "--set")?;
-    let invalid =
-        |issues: crate::Issues| CliError::Failed(format!("{} is invalid:\n{issues}", args.workflow.display()));
-    let mut wf = workflow::load_path(&args.workflow, &placeholders).map_err(invalid)?;
-    let skills = skill_registry(&args.skills, uses_skill_refs(&wf))?;
+    load_workflow(&args.workflow, &args.set, &args.skills)
+}
+
+/// [`load`] from its parts: the workflow path, `--set` pairs and `--skills` directories.
+pub fn load_workflow(
+    path: &Path,
+    set: &[String],
+    skill_dirs: &[PathBuf],
+) -> Result<(Workflow, Option<Arc<SkillRegistry>>), CliError> {
+    let placeholders = parse_pairs(set, "--set")?;
+    let invalid = |issues: crate::Issues| CliError::Failed(format!("{} is invalid:\n{issues}", path.display()));
+    let mut wf = workflow::load_path(path, &placeholders).map_err(invalid)?;
+    let skills = skill_registry(skill_dirs, uses_skill_refs(&wf))?;
     if let Some(skills) = &skills {
         let issues = inline_skill_refs(&mut wf, skills);
         if issues.has_errors() {
@@ -183,21 +222,87 @@ pub struct Setup {
     pub registry: Arc<ToolRegistry>,
     pub world: Option<Arc<dyn WorldSource>>,
     pub bundles: Vec<Arc<StdioBundle>>,
+    /// The ROS 2 node of a `--ros` run.
+    #[cfg(feature = "ros")]
+    pub ros: Option<gap_ros::node::GapNode>,
 }
 
-/// Builds the registry: the simulator (if `--sim`), then every `--tools` bundle.
-pub async fn setup(args: &RunArgs, attach_sim: Option<AttachSim>, registry: ToolRegistry) -> Result<Setup, CliError> {
-    build_registry(args.sim.as_deref(), &args.tools, attach_sim, registry).await
+/// Builds the registry: the simulator (if `--sim`), every `--tools` bundle, then (with `--ros`)
+/// the tools of ROS 2 nodes that `wf` needs and the registry does not have yet.
+pub async fn setup(
+    args: &RunArgs,
+    wf: &Workflow,
+    attach_sim: Option<AttachSim>,
+    registry: ToolRegistry,
+) -> Result<Setup, CliError> {
+    let (mut registry, world, bundles) = local_tools(args.sim.as_deref(), &args.tools, attach_sim, registry).await?;
+    #[cfg(feature = "ros")]
+    let ros = match args.ros {
+        true => Some(ros_tools(args, wf, &mut registry).await?),
+        false => None,
+    };
+    #[cfg(not(feature = "ros"))]
+    let _ = wf;
+    Ok(Setup {
+        registry: Arc::new(registry),
+        world,
+        bundles,
+        #[cfg(feature = "ros")]
+        ros,
+    })
 }
 
-/// [`setup`] from its parts: a `--sim` spec and `--tools` bundle directories (also used by
-/// `gap tools list`).
-pub async fn build_registry(
+/// `--ros` without the `ros` feature, or `--ros-args` without `--ros`, is a usage error.
+fn check_ros_flags(args: &RunArgs) -> Result<(), CliError> {
+    if (args.ros || !args.ros_args.is_empty()) && !cfg!(feature = "ros") {
+        return Err(CliError::Usage(
+            "--ros needs ROS 2 support; this build has none (build gap_executor with the 'ros' feature)".into(),
+        ));
+    }
+    if !args.ros_args.is_empty() && !args.ros {
+        return Err(CliError::Usage("--ros-args is only meaningful with --ros".into()));
+    }
+    for (flag, secs) in [("--discover-timeout", args.discover_timeout), ("--tool-timeout", args.tool_timeout)] {
+        if !(secs.is_finite() && secs > 0.0) {
+            return Err(CliError::Usage(format!("{flag} must be a positive number of seconds, got {secs}")));
+        }
+    }
+    Ok(())
+}
+
+/// Starts the run's ROS 2 node and registers the remote tools `wf` needs.
+#[cfg(feature = "ros")]
+async fn ros_tools(
+    args: &RunArgs,
+    wf: &Workflow,
+    registry: &mut ToolRegistry,
+) -> Result<gap_ros::node::GapNode, CliError> {
+    use std::time::Duration;
+
+    let ros_args = gap_ros::args::parse(&args.ros_args).map_err(|e| CliError::Usage(e.to_string()))?;
+    let node = gap_ros::node::GapNode::from_env("run_graph", "/", ros_args)
+        .map_err(|e| CliError::Failed(format!("cannot start the ROS 2 node: {e}")))?;
+    let options = gap_ros::remote_tools::RemoteOptions {
+        call_timeout: Duration::from_secs_f64(args.tool_timeout),
+        mapping: gap_ros::tool_server::service_mapping_from_env(),
+        ..Default::default()
+    };
+    let wanted = crate::ros::tools_named_by(wf);
+    let timeout = Duration::from_secs_f64(args.discover_timeout);
+    let names = crate::ros::attach_remote_tools(&node, &wanted, timeout, options, registry)
+        .await
+        .map_err(|e| CliError::Failed(e.to_string()))?;
+    tracing::info!("{} remote tools: {}", names.len(), names.join(", "));
+    Ok(node)
+}
+
+/// The simulator (if `--sim`) and every `--tools` bundle, registered into `registry`.
+async fn local_tools(
     sim: Option<&str>,
     tools: &[PathBuf],
     attach_sim: Option<AttachSim>,
     mut registry: ToolRegistry,
-) -> Result<Setup, CliError> {
+) -> Result<(ToolRegistry, Option<Arc<dyn WorldSource>>, Vec<Arc<StdioBundle>>), CliError> {
     let world = match sim {
         Some(spec) => {
             let attach = attach_sim.ok_or_else(|| {
@@ -216,7 +321,25 @@ pub async fn build_registry(
         bundle.register(&mut registry).map_err(|e| CliError::Failed(e.to_string()))?;
         bundles.push(bundle);
     }
-    Ok(Setup { registry: Arc::new(registry), world, bundles })
+    Ok((registry, world, bundles))
+}
+
+/// The local part of [`setup`]: a `--sim` spec and `--tools` bundle directories (also used by
+/// `gap tools list`).
+pub async fn build_registry(
+    sim: Option<&str>,
+    tools: &[PathBuf],
+    attach_sim: Option<AttachSim>,
+    registry: ToolRegistry,
+) -> Result<Setup, CliError> {
+    let (registry, world, bundles) = local_tools(sim, tools, attach_sim, registry).await?;
+    Ok(Setup {
+        registry: Arc::new(registry),
+        world,
+        bundles,
+        #[cfg(feature = "ros")]
+        ros: None,
+    })
 }
 
 /// Runs the command; returns the process exit code.
@@ -240,19 +363,39 @@ pub async fn run(args: RunArgs, attach_sim: Option<AttachSim>, registry: ToolReg
 }
 
 async fn run_inner(args: &RunArgs, attach_sim: Option<AttachSim>, registry: ToolRegistry) -> Result<u8, CliError> {
+    check_ros_flags(args)?;
     let mode: CheckpointMode = args.checkpoints.parse().map_err(CliError::Usage)?;
     let inputs = parse_inputs(&args.inputs)?;
     let (wf, skills) = load(args)?;
-    let setup = setup(args, attach_sim, registry).await?;
+    let setup = setup(args, &wf, attach_sim, registry).await?;
     let code = if args.validate_only {
         validate_only(args, &wf, &setup, &inputs, skills.as_deref())
     } else {
-        execute(args, wf, &setup, inputs, mode, skills).await
+        let cancel = CancellationToken::new();
+        let run = Run { wf, inputs, mode, skills, trace_dir: trace_dir_of(args), quiet: args.quiet };
+        let ctrl_c = tokio::spawn(watch_ctrl_c(cancel.clone()));
+        let finished = execute(run, &setup, cancel, Vec::new()).await;
+        ctrl_c.abort();
+        finished.map(|f| {
+            report(args, &f);
+            if f.outcome.success { 0 } else { 1 }
+        })
     };
     for b in &setup.bundles {
         b.shutdown().await;
     }
+    #[cfg(feature = "ros")]
+    if setup.ros.is_some() {
+        drop(setup);
+        // The node's spinner task stops on its own once the node is gone; give it the chance
+        // before the runtime shuts down, so DDS entities are removed in order.
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    }
     code
+}
+
+fn trace_dir_of(args: &RunArgs) -> Option<PathBuf> {
+    (!args.no_trace).then(|| args.trace_dir.clone().unwrap_or_else(default_trace_dir))
 }
 
 fn validate_only(
@@ -292,48 +435,97 @@ fn validate_only(
     Ok(if valid { 0 } else { 1 })
 }
 
-async fn execute(
-    args: &RunArgs,
-    wf: Workflow,
+/// One run to execute: the loaded workflow and how to run it.
+pub struct Run {
+    pub wf: Workflow,
+    pub inputs: ValueMap,
+    pub mode: CheckpointMode,
+    pub skills: Option<Arc<SkillRegistry>>,
+    /// `None`: no trace on disk.
+    pub trace_dir: Option<PathBuf>,
+    /// No per-node lines on stderr.
+    pub quiet: bool,
+}
+
+/// How a run ended.
+pub struct Finished {
+    pub outcome: RunOutcome,
+    pub run_id: String,
+    pub trace_dir: Option<PathBuf>,
+    /// `sim.check_success` after the run, when the registry has it.
+    pub task_check: Option<Value>,
+}
+
+/// Runs `run` against `setup` until it ends or `cancel` fires (recovery then runs); events go
+/// to the console (unless quiet), to `observers`, and with a ROS node to `/gap/events`.
+pub async fn execute(
+    run: Run,
     setup: &Setup,
-    inputs: ValueMap,
-    mode: CheckpointMode,
-    skills: Option<Arc<SkillRegistry>>,
-) -> Result<u8, CliError> {
-    let observers: Vec<Arc<dyn RunObserver>> = if args.quiet { vec![] } else { vec![Arc::new(ConsoleObserver)] };
-    let trace_dir = (!args.no_trace).then(|| args.trace_dir.clone().unwrap_or_else(default_trace_dir));
-    let trace = match &trace_dir {
-        Some(dir) => Trace::create(dir, &wf, observers)
+    cancel: CancellationToken,
+    mut observers: Vec<Arc<dyn RunObserver>>,
+) -> Result<Finished, CliError> {
+    if !run.quiet {
+        observers.push(Arc::new(ConsoleObserver));
+    }
+    let run_id = run_id_of(run.trace_dir.as_deref());
+    #[cfg(feature = "ros")]
+    let events = match &setup.ros {
+        Some(node) => Some(Arc::new(
+            crate::ros::EventPublisher::start(node, &run_id)
+                .map_err(|e| CliError::Failed(format!("cannot publish /gap/events: {e}")))?,
+        )),
+        None => None,
+    };
+    #[cfg(feature = "ros")]
+    observers.extend(events.iter().map(|e| e.clone() as Arc<dyn RunObserver>));
+    let trace = match &run.trace_dir {
+        Some(dir) => Trace::create(dir, &run.wf, observers)
             .map_err(|e| CliError::Failed(format!("cannot write the trace to {}: {e}", dir.display())))?,
         None => Trace::in_memory(observers),
     };
     let trace = Arc::new(trace);
-    let options = ExecutorOptions { checkpoints: mode, skills, ..ExecutorOptions::from_env(|k| std::env::var(k).ok()) };
-    let executor = Executor::with_world(setup.registry.clone(), options, setup.world.clone());
-    let cancel = CancellationToken::new();
-    let ctrl_c = tokio::spawn(watch_ctrl_c(cancel.clone(), trace.clone()));
-    let outcome = executor.execute(Arc::new(wf), inputs, trace.clone(), cancel).await;
-    ctrl_c.abort();
-    let task_check = match &args.sim {
-        Some(_) => check_task_success(&setup.registry).await,
-        None => None,
+    let options = ExecutorOptions {
+        checkpoints: run.mode,
+        skills: run.skills,
+        ..ExecutorOptions::from_env(|k| std::env::var(k).ok())
     };
-    report(args, &outcome, trace_dir.as_deref(), task_check.as_ref());
-    Ok(if outcome.success { 0 } else { 1 })
+    let executor = Executor::with_world(setup.registry.clone(), options, setup.world.clone());
+    let finish_on_second_cancel = tokio::spawn(finish_trace_on_exit(trace.clone()));
+    let outcome = executor.execute(Arc::new(run.wf), run.inputs, trace, cancel).await;
+    finish_on_second_cancel.abort();
+    let task_check = check_task_success(&setup.registry).await;
+    #[cfg(feature = "ros")]
+    if let Some(events) = events {
+        let _ = tokio::time::timeout(std::time::Duration::from_secs(2), events.flush()).await;
+    }
+    Ok(Finished { outcome, run_id, trace_dir: run.trace_dir, task_check })
 }
 
-async fn watch_ctrl_c(cancel: CancellationToken, trace: Arc<Trace>) {
+/// The id of a run: its trace directory's name, or a fresh `run_<stamp>` without one.
+pub fn run_id_of(trace_dir: Option<&Path>) -> String {
+    trace_dir
+        .and_then(|d| d.file_name())
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| format!("run_{}", chrono::Local::now().format("%Y%m%d_%H%M%S%.3f")))
+}
+
+/// The first Ctrl-C cancels the run (recovery runs); see [`finish_trace_on_exit`] for the second.
+async fn watch_ctrl_c(cancel: CancellationToken) {
     if tokio::signal::ctrl_c().await.is_ok() {
         eprintln!("interrupted: cancelling the run (recovery runs; press Ctrl-C again to exit now)");
         cancel.cancel();
-        if tokio::signal::ctrl_c().await.is_ok() {
-            trace.finish("cancelled", Some("interrupted twice"));
-            #[allow(
-                clippy::disallowed_methods,
-                reason = "a second Ctrl-C must stop the process even if a tool ignores cancellation"
-            )]
-            std::process::exit(130);
-        }
+    }
+}
+
+/// A second Ctrl-C finishes the trace and exits at once, even if a tool ignores cancellation.
+async fn finish_trace_on_exit(trace: Arc<Trace>) {
+    if tokio::signal::ctrl_c().await.is_ok() && tokio::signal::ctrl_c().await.is_ok() {
+        trace.finish("cancelled", Some("interrupted twice"));
+        #[allow(
+            clippy::disallowed_methods,
+            reason = "a second Ctrl-C must stop the process even if a tool ignores cancellation"
+        )]
+        std::process::exit(130);
     }
 }
 
@@ -352,7 +544,8 @@ async fn check_task_success(registry: &Arc<ToolRegistry>) -> Option<Value> {
     }
 }
 
-fn status_word(outcome: &RunOutcome) -> &'static str {
+/// `success`, `failure`, `cancelled` or `error`.
+pub fn status_word(outcome: &RunOutcome) -> &'static str {
     match (outcome.success, outcome.cancelled, &outcome.exit_status) {
         (true, _, _) => "success",
         (_, true, _) => "cancelled",
@@ -361,7 +554,9 @@ fn status_word(outcome: &RunOutcome) -> &'static str {
     }
 }
 
-fn report(args: &RunArgs, outcome: &RunOutcome, trace_dir: Option<&Path>, task_check: Option<&Value>) {
+fn report(args: &RunArgs, finished: &Finished) {
+    let (outcome, trace_dir, task_check) =
+        (&finished.outcome, finished.trace_dir.as_deref(), finished.task_check.as_ref());
     let status = status_word(outcome);
     if let Some(e) = &outcome.error {
         eprintln!("error: {e}");

@@ -6,7 +6,8 @@
 //! postconditions are checked on world snapshots ([`checkpoint`]); out-of-process tool bundles
 //! speak stdio-msgpack ([`bundle`]); skill bundles are discovered and `skill:` references
 //! inlined by [`skills`]; every run leaves a trace ([`trace`]). The `run_graph` binary
-//! and `gap run` share [`cli`].
+//! and `gap run` share [`cli`]. With the `ros` feature, `ros` adds the DDS side: tools of
+//! other nodes, `/gap/events`, and the `RunGraph` action server of `executor_node`.
 //!
 //! It is not a connector: it never depends on the simulator or a robot. Connectors register
 //! `robot.*`/`sim.*` tools into the registry it is given.
@@ -34,6 +35,8 @@ pub mod cli;
 pub mod error;
 pub mod issue;
 pub mod resolve;
+#[cfg(feature = "ros")]
+pub mod ros;
 pub mod schedule;
 pub mod script;
 pub mod skills;

@@ -10,6 +10,8 @@ mod bundle_stdio;
 mod cli_run_graph;
 mod examples_validate;
 mod executor_semantics;
+#[cfg(feature = "ros")]
+mod ros_runs;
 mod skill_refs;
 mod skill_scripts;
 mod trace_layout;

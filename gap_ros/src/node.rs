@@ -84,6 +84,11 @@ pub mod qos {
         reliable().history(History::KeepLast { depth: 100 })
     }
 
+    /// `/gap/events`: reliable, keep last 100, volatile (bursts of a super-step fit).
+    pub fn events() -> QosProfile {
+        reliable().history(History::KeepLast { depth: 100 })
+    }
+
     /// `/clock` (rclcpp `ClockQoS`): best effort, keep last 1, volatile.
     pub fn clock() -> QosProfile {
         sensor_data().history(History::KeepLast { depth: 1 })
@@ -143,20 +148,15 @@ fn split_type_name(full: &str) -> Result<(&str, &str), NodeError> {
     }
 }
 
+// Fields drop in order: the node (which tells its spinner to stop) before the context.
 struct Inner {
-    context: Context,
     node: Mutex<Node>,
+    context: Context,
     args: RosArgs,
     name: String,
     namespace: String,
     fq_name: String,
     domain_id: u16,
-}
-
-impl Drop for Inner {
-    fn drop(&mut self) {
-        self.node.lock().unwrap_or_else(|p| p.into_inner()).stop_spinner();
-    }
 }
 
 /// A running ROS 2 node: context, node, spinner, and the command line it was made from.
@@ -206,10 +206,14 @@ impl GapNode {
         let spinner =
             node.spinner().map_err(|e| NodeError::Node { node: fq_name.clone(), reason: format!("{e:?}") })?;
         let spin_name = fq_name.clone();
+        // The spinner's own DDS entities are dropped when `spin` returns; the participant must
+        // outlive them, so the task keeps a context of its own until then.
+        let participant = context.clone();
         runtime.spawn(async move {
             if let Err(e) = spinner.spin().await {
                 tracing::warn!("spinner of {spin_name} stopped: {e:?}");
             }
+            drop(participant);
         });
         tracing::debug!("node {fq_name} up on ROS_DOMAIN_ID={domain_id}");
         Ok(GapNode {

@@ -1,4 +1,8 @@
 //! `run_graph`: runs a workflow (the ROS 2 executable `ros2 run gap_executor run_graph`).
+//!
+//! ```text
+//! run_graph WORKFLOW [--sim FAMILY/TASK[:SEED]] [--ros] [...] [--ros-args -r __node:=name ...]
+//! ```
 
 use std::process::ExitCode;
 
@@ -15,7 +19,9 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    let args = Cli::parse();
+    let (own, ros_args) = cli::split_ros_args(std::env::args().collect());
+    let mut args = Cli::parse_from(own);
+    args.run.ros_args = ros_args;
     #[cfg(feature = "sim")]
     let attach_sim: Option<cli::AttachSim> = Some(gap_connector_sim::attach);
     #[cfg(not(feature = "sim"))]

@@ -1,0 +1,171 @@
+//! `executor_node`: the graph executor as a ROS 2 node (`ros2 run gap_executor executor_node`).
+//!
+//! ```text
+//! executor_node [--ros-args -r __node:=name -r __ns:=/ns -p trace_root:=outputs -p skills:="[dir]" ...]
+//! ```
+//!
+//! Serves the `gap_msgs/action/RunGraph` action at `/gap/run_graph`: each goal's workflow runs
+//! against the tools that other nodes serve (found on `/gap/tool_catalog`), its events go out as
+//! feedback and on `/gap/events`, its trace under `trace_root`. Parameters:
+//!
+//! | name | type | default | meaning |
+//! |---|---|---|---|
+//! | `trace_root` | string | `outputs` | where each run's `run_<stamp>` trace directory goes |
+//! | `skills` | string[] | `[]` | skill registry directories (empty: `GAP_SKILLS_PATH`, user registry, shipped skills) |
+//! | `discover_timeout` | double | `15.0` | seconds a goal waits for the nodes serving its tools |
+//! | `tool_timeout` | double | `120.0` | seconds one remote tool call may take |
+//! | `checkpoints` | string | `warn` | checkpoint mode of goals that leave it empty: `off`, `warn`, `raise` |
+//! | `service_mapping` | string | from `RMW_IMPLEMENTATION` | `enhanced` (Fast DDS) or `cyclone` |
+//!
+//! Stops on Ctrl-C / SIGTERM (a running goal is cancelled and answered first). Exit codes: 0
+//! stopped, 1 failed, 2 bad command line or parameter.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use gap_core::CancellationToken;
+use gap_executor::checkpoint::CheckpointMode;
+use gap_executor::cli;
+use gap_executor::ros::action::{ACTION_NAME, ExecutorNodeConfig, serve};
+use gap_ros::args::RosArgs;
+use gap_ros::node::{GapNode, domain_id_from_env};
+use gap_ros::tool_server::service_mapping_from_env;
+use ros2_client::parameters::ParameterValue;
+use ros2_client::service::ServiceMapping;
+
+const NODE_NAME: &str = "executor_node";
+const USAGE: &str =
+    "usage: executor_node [--ros-args -r __node:=name -r __ns:=/ns -p name:=value --params-file f.yaml]";
+
+/// Why the node stopped.
+enum Failure {
+    Usage(String),
+    Run(String),
+}
+
+fn main() -> ExitCode {
+    cli::main_with(async {
+        match run().await {
+            Ok(()) => 0,
+            Err(Failure::Usage(m)) => {
+                eprintln!("executor_node: {m}");
+                2
+            }
+            Err(Failure::Run(m)) => {
+                eprintln!("executor_node: {m}");
+                1
+            }
+        }
+    })
+}
+
+async fn run() -> Result<(), Failure> {
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    let ros = gap_ros::args::parse(&argv).map_err(|e| Failure::Usage(e.to_string()))?;
+    match ros.user_args.first().map(String::as_str) {
+        None => {}
+        Some("-h" | "--help") => {
+            println!("{USAGE}");
+            return Ok(());
+        }
+        Some(other) => return Err(Failure::Usage(format!("unknown argument `{other}`\n{USAGE}"))),
+    }
+    let config = config_from(&ros)?;
+    let domain = domain_id_from_env().map_err(|e| Failure::Usage(e.to_string()))?;
+    let node = GapNode::with_parameters(NODE_NAME, "/", ros, domain, declared(&config))
+        .map_err(|e| Failure::Run(e.to_string()))?;
+    let shutdown = CancellationToken::new();
+    tokio::spawn(stop_on_signal(shutdown.clone()));
+    eprintln!(
+        "executor_node: serving {} as {} (traces under {})",
+        node.resolve(ACTION_NAME).unwrap_or_else(|_| ACTION_NAME.into()),
+        node.fully_qualified_name(),
+        config.trace_root.display()
+    );
+    serve(node, config, shutdown).await.map_err(|e| Failure::Run(e.to_string()))
+}
+
+async fn stop_on_signal(shutdown: CancellationToken) {
+    let Ok(mut term) = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) else {
+        tracing::warn!("no SIGTERM handler; only Ctrl-C stops the node");
+        let _ = tokio::signal::ctrl_c().await;
+        shutdown.cancel();
+        return;
+    };
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term.recv() => {}
+    }
+    shutdown.cancel();
+}
+
+/// The node's configuration: defaults, then the command line's parameters (files and `-p`).
+fn config_from(ros: &RosArgs) -> Result<ExecutorNodeConfig, Failure> {
+    let mut config = ExecutorNodeConfig {
+        skills: Vec::new(),
+        trace_root: PathBuf::from("outputs"),
+        discover_timeout: Duration::from_secs(15),
+        tool_timeout: Duration::from_secs(120),
+        checkpoints: CheckpointMode::Warn,
+        mapping: service_mapping_from_env(),
+    };
+    let params = ros
+        .parameters_for(&ros.namespace_or("/"), ros.node_name_or(NODE_NAME), |p| std::fs::read_to_string(p))
+        .map_err(|e| Failure::Usage(e.to_string()))?;
+    for (name, value) in &params {
+        set_param(&mut config, name, value).map_err(|why| Failure::Usage(format!("parameter {name}: {why}")))?;
+    }
+    Ok(config)
+}
+
+fn set_param(config: &mut ExecutorNodeConfig, name: &str, value: &ParameterValue) -> Result<(), String> {
+    match (name, value) {
+        ("trace_root", ParameterValue::String(s)) => config.trace_root = PathBuf::from(s),
+        ("skills", ParameterValue::StringArray(v)) => config.skills = v.iter().map(PathBuf::from).collect(),
+        ("skills", ParameterValue::String(s)) => config.skills = vec![PathBuf::from(s)],
+        ("discover_timeout", v) => config.discover_timeout = seconds(v)?,
+        ("tool_timeout", v) => config.tool_timeout = seconds(v)?,
+        ("checkpoints", ParameterValue::String(s)) => config.checkpoints = s.parse()?,
+        ("service_mapping", ParameterValue::String(s)) => config.mapping = mapping(s)?,
+        ("trace_root" | "skills" | "checkpoints" | "service_mapping", other) => {
+            return Err(format!("wrong type {other:?}"));
+        }
+        // Other parameters (use_sim_time, ...) are declared but do not change the executor.
+        _ => {}
+    }
+    Ok(())
+}
+
+fn seconds(value: &ParameterValue) -> Result<Duration, String> {
+    let secs = match value {
+        ParameterValue::Double(d) => *d,
+        ParameterValue::Integer(i) => *i as f64,
+        other => return Err(format!("expected seconds, got {other:?}")),
+    };
+    Duration::try_from_secs_f64(secs)
+        .ok()
+        .filter(|d| !d.is_zero())
+        .ok_or_else(|| format!("{secs} is not a positive time"))
+}
+
+fn mapping(text: &str) -> Result<ServiceMapping, String> {
+    match text {
+        "enhanced" => Ok(ServiceMapping::Enhanced),
+        "cyclone" => Ok(ServiceMapping::Cyclone),
+        "basic" => Ok(ServiceMapping::Basic),
+        other => Err(format!("`{other}`: expected enhanced, cyclone or basic")),
+    }
+}
+
+/// The parameters `ros2 param list` shows, with their effective values.
+fn declared(config: &ExecutorNodeConfig) -> Vec<(String, ParameterValue)> {
+    let text = |s: &str| ParameterValue::String(s.to_string());
+    vec![
+        ("trace_root".into(), text(&config.trace_root.display().to_string())),
+        ("skills".into(), ParameterValue::StringArray(config.skills.iter().map(|p| p.display().to_string()).collect())),
+        ("discover_timeout".into(), ParameterValue::Double(config.discover_timeout.as_secs_f64())),
+        ("tool_timeout".into(), ParameterValue::Double(config.tool_timeout.as_secs_f64())),
+        ("checkpoints".into(), text(config.checkpoints.as_str())),
+    ]
+}
