@@ -235,6 +235,7 @@ pub async fn setup(
     attach_sim: Option<AttachSim>,
     registry: ToolRegistry,
 ) -> Result<Setup, CliError> {
+    #[cfg_attr(not(feature = "ros"), allow(unused_mut))]
     let (mut registry, world, bundles) = local_tools(args.sim.as_deref(), &args.tools, attach_sim, registry).await?;
     #[cfg(feature = "ros")]
     let ros = match args.ros {
