@@ -1,6 +1,7 @@
 //! `gap`: the command line of gap. `gap run` is `run_graph` under one roof; `gap skills`,
 //! `gap tools` and `gap check` inspect the bundle registries and the tools (docs/skills.md);
-//! later issues add more (benchmark, record, viz ...).
+//! `gap launch` runs ROS 2 YAML launch files (docs/launch.md); later issues add more
+//! (benchmark, record, viz ...).
 
 use std::process::ExitCode;
 
@@ -9,6 +10,7 @@ use gap_core::ToolRegistry;
 use gap_executor::cli::{self, AttachSim, RunArgs};
 
 mod check;
+mod launch;
 mod registry;
 mod skills;
 #[cfg(feature = "sim")]
@@ -42,6 +44,11 @@ enum Command {
     /// Creates, adds, removes and lists user skill registries.
     #[command(subcommand)]
     Registry(registry::RegistryCommand),
+    /// Runs a ROS 2 YAML launch file (no ROS install needed).
+    Launch(launch::LaunchArgs),
+    /// Internal: how `gap launch` starts each process.
+    #[command(name = "__launch-exec", hide = true)]
+    LaunchExec(launch::ExecArgs),
 }
 
 fn attach_sim() -> Option<AttachSim> {
@@ -74,6 +81,9 @@ fn main() -> ExitCode {
         let _ = Cli::command().print_help();
         return ExitCode::from(1);
     };
+    if let Command::LaunchExec(exec) = command {
+        return launch::exec_child(exec);
+    }
     cli::main_with(async move {
         match command {
             Command::Run(run) => cli::run(run, attach_sim(), ToolRegistry::new()).await,
@@ -83,6 +93,8 @@ fn main() -> ExitCode {
             Command::Tools(command) => tools::run(command, attach_sim()).await,
             Command::Check(args) => check::run(&args),
             Command::Registry(command) => registry::run(command),
+            Command::Launch(args) => launch::run(args).await,
+            Command::LaunchExec(_) => 2,
         }
     })
 }

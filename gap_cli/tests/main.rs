@@ -2,6 +2,8 @@
 #![allow(clippy::unwrap_used, reason = "test fixtures fail loudly by design")]
 
 mod architecture;
+mod launch_file;
+mod launch_run;
 mod registry_cli;
 mod run;
 mod sim_runs;
