@@ -76,7 +76,13 @@ async fn skills_command(command: skills::SkillsCommand) -> u8 {
 }
 
 fn main() -> ExitCode {
-    let (own, ros_args) = cli::split_ros_args(std::env::args().collect());
+    let argv: Vec<String> = std::env::args().collect();
+    // Only `gap run` takes a ROS node's `--ros-args` tail; other commands (the launcher's
+    // process wrapper among them) pass such arguments on untouched.
+    let (own, ros_args) = match argv.get(1).map(String::as_str) {
+        Some("run") => cli::split_ros_args(argv),
+        _ => (argv, Vec::new()),
+    };
     let args = Cli::parse_from(own);
     let Some(command) = args.command else {
         let _ = Cli::command().print_help();

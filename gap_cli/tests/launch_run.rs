@@ -257,13 +257,22 @@ fn respawn_and_on_exit_shutdown() {
 /// The workspace's own binary `bin` of crate `krate`, built by cargo if this test run has
 /// not built it (a `cargo nextest run -p gap_cli` builds only gap's binaries).
 fn workspace_binary(krate: &str, bin: &str) -> PathBuf {
+    workspace_binary_with(krate, bin, &[])
+}
+
+/// [`workspace_binary`] built with `features` (cargo is asked every time, so a binary built
+/// without them is rebuilt; when it is up to date that takes a moment).
+fn workspace_binary_with(krate: &str, bin: &str, features: &[&str]) -> PathBuf {
     let gap = Path::new(env!("CARGO_BIN_EXE_gap"));
     let profile_dir = gap.parent().unwrap();
     let path = profile_dir.join(bin);
-    if !path.is_file() {
+    if !path.is_file() || !features.is_empty() {
         let target = profile_dir.parent().unwrap();
         let mut build = Command::new(env!("CARGO"));
         build.args(["build", "-p", krate, "--bin", bin]).env("CARGO_TARGET_DIR", target).current_dir(repo());
+        if !features.is_empty() {
+            build.args(["--features", &features.join(",")]);
+        }
         if profile_dir.file_name().is_some_and(|p| p == "release") {
             build.arg("--release");
         }
@@ -296,4 +305,28 @@ fn sim_launch_runs_sim_node() {
     assert_eq!(code, 0, "{out}");
     assert!(out.contains(&format!("[INFO] [sim_node-1]: process has finished cleanly [pid {pid}]")), "{out}");
     assert!(!alive(pid));
+}
+
+/// The two-process run: `gap launch launch_yaml/sim_pick_place.launch.yaml` starts
+/// `sim_node` and `run_graph --ros`; the graph finds every tool on DDS, the simulator confirms
+/// the task is done, and the launch ends (with both processes) when the run does.
+#[test]
+fn sim_pick_place_launch_completes_the_task() {
+    let sim_node = workspace_binary("gap_connector_sim", "sim_node");
+    workspace_binary_with("gap_executor", "run_graph", &["ros"]);
+    let target = sim_node.parent().unwrap().parent().unwrap().to_str().unwrap().to_string();
+    let domain = (std::process::id() % 100 + 20).to_string();
+    let env = [("CARGO_TARGET_DIR", target.as_str()), ("ROS_DOMAIN_ID", domain.as_str())];
+    let traces = tempfile::tempdir().unwrap();
+    let trace_arg = format!("trace_dir:={}", traces.path().join("pick_place").display());
+    let file = repo().join("launch_yaml/sim_pick_place.launch.yaml");
+    let launch = Launched::start(&file, &[trace_arg.as_str(), "task:=tabletop/pick_place/0:3"], &env);
+    let (code, out) = launch.finish();
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("[run_graph-2] task completed (sim.check_success): true"), "{out}");
+    assert!(out.contains("[run_graph-2] status: success at end node 'done'"), "{out}");
+    assert!(out.contains("[INFO] [sim_node-1]: process has finished cleanly"), "{out}");
+    let dag = std::fs::read_to_string(traces.path().join("pick_place/dag_trace.json")).unwrap();
+    let dag: serde_json::Value = serde_json::from_str(&dag).unwrap();
+    assert_eq!(dag["status"], "success");
 }
