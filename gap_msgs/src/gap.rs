@@ -64,7 +64,7 @@ impl NodeEvent {
     pub const EVENT_CONDITION_EVALUATED: &'static str = "condition_evaluated";
 }
 
-/// `gap_msgs/msg/NodeEventArray`: the events of one super-step (what `/gap/events` carries).
+/// `gap_msgs/msg/NodeEventArray`: a batch of consecutive events (what `/gap/events` carries).
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq, Default)]
 pub struct NodeEventArray {
     pub header: Header,
