@@ -78,7 +78,8 @@ async fn collect_events(node: &GapNode, within: Duration) -> Vec<NodeEvent> {
 }
 
 /// `examples/pick_place` runs unchanged with every tool served by `sim_node` in another process;
-/// the simulator agrees the task is done, and the run's events arrive on `/gap/events`.
+/// the simulator agrees the task is done, and the run's events arrive on `/gap/events`, stamped
+/// with `sim_node`'s `/clock` (the runner has `use_sim_time`).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn run_graph_ros_runs_pick_place_against_sim_node() {
     let domain = fresh_domain();
@@ -94,7 +95,7 @@ async fn run_graph_ros_runs_pick_place_against_sim_node() {
         .arg(repo().join("examples/pick_place"))
         .args(["--ros", "--quiet", "--discover-timeout", "60", "--trace-dir"])
         .arg(&trace_dir)
-        .args(["--ros-args", "-r", "__node:=pick_place_runner"])
+        .args(["--ros-args", "-r", "__node:=pick_place_runner", "-p", "use_sim_time:=true"])
         .env("ROS_DOMAIN_ID", domain.to_string())
         .env_remove("RMW_IMPLEMENTATION")
         .output()
@@ -116,6 +117,9 @@ async fn run_graph_ros_runs_pick_place_against_sim_node() {
     assert!(events.iter().all(|e| e.run_id == "run"), "run id is the trace directory's name");
     let seqs: Vec<u64> = events.iter().map(|e| e.seq).collect();
     assert_eq!(seqs, (0..seqs.len() as u64).collect::<Vec<_>>(), "every event, in order, without gaps");
+    // Simulated seconds since the scene was loaded, not ~1.8e9 s of wall-clock time.
+    let last = events.last().unwrap().stamp.clone();
+    assert!(last.sec < 100_000 && (last.sec, last.nanosec) != (0, 0), "sim-time stamp {last:?}");
     let closed = |e: &NodeEvent| e.node_name == "grasping-top-down.close" && e.event_type == "node_finished";
     assert!(events.iter().any(|e| closed(e) && e.status == "ok"), "no finished grasp among {} events", events.len());
 }

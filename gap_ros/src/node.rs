@@ -243,6 +243,21 @@ impl GapNode {
         self.inner.domain_id
     }
 
+    /// The node's clock: the latest `/clock` sample when the parameter `use_sim_time` is true
+    /// (zero until one arrives), the system clock otherwise.
+    pub fn now(&self) -> gap_msgs::builtin_interfaces::Time {
+        let nanos = self.lock().time_now().to_nanos();
+        gap_msgs::builtin_interfaces::Time {
+            sec: nanos.div_euclid(1_000_000_000) as i32,
+            nanosec: nanos.rem_euclid(1_000_000_000) as u32,
+        }
+    }
+
+    /// Whether the parameter `use_sim_time` is true.
+    pub fn uses_sim_time(&self) -> bool {
+        matches!(self.lock().get_parameter("use_sim_time"), Some(ros2_client::ParameterValue::Boolean(true)))
+    }
+
     pub fn args(&self) -> &RosArgs {
         &self.inner.args
     }

@@ -30,6 +30,8 @@ pub struct EventPublisher {
     run_id: String,
     tx: mpsc::Sender<Item>,
     warned: AtomicBool,
+    /// Under `use_sim_time`, events are stamped with the node's (simulated) clock.
+    sim_clock: Option<GapNode>,
 }
 
 impl EventPublisher {
@@ -37,8 +39,9 @@ impl EventPublisher {
     pub fn start(node: &GapNode, run_id: &str) -> Result<Self, NodeError> {
         let publisher = node.publisher::<NodeEventArray>(EVENTS_TOPIC, qos::events())?;
         let (tx, rx) = mpsc::channel(EVENT_BUFFER);
-        tokio::spawn(publish_loop(publisher, run_id.to_string(), rx));
-        Ok(EventPublisher { run_id: run_id.to_string(), tx, warned: AtomicBool::new(false) })
+        let sim_clock = node.uses_sim_time().then(|| node.clone());
+        tokio::spawn(publish_loop(publisher, run_id.to_string(), sim_clock.clone(), rx));
+        Ok(EventPublisher { run_id: run_id.to_string(), tx, warned: AtomicBool::new(false), sim_clock })
     }
 
     /// Waits until every event observed so far has been handed to DDS.
@@ -52,7 +55,10 @@ impl EventPublisher {
 
 impl RunObserver for EventPublisher {
     fn on_event(&self, event: &Event) {
-        let msg = node_event(&self.run_id, event);
+        let mut msg = node_event(&self.run_id, event);
+        if let Some(clock) = &self.sim_clock {
+            msg.stamp = clock.now();
+        }
         if self.tx.try_send(Item::Event(msg)).is_err() && !self.warned.swap(true, Ordering::Relaxed) {
             tracing::warn!("{EVENTS_TOPIC}: publisher fell behind; dropping events of run {}", self.run_id);
         }
@@ -73,7 +79,12 @@ pub fn node_event(run_id: &str, e: &Event) -> NodeEvent {
     }
 }
 
-async fn publish_loop(publisher: ros2_client::Publisher<NodeEventArray>, run_id: String, mut rx: mpsc::Receiver<Item>) {
+async fn publish_loop(
+    publisher: ros2_client::Publisher<NodeEventArray>,
+    run_id: String,
+    sim_clock: Option<GapNode>,
+    mut rx: mpsc::Receiver<Item>,
+) {
     let mut step = 0u32;
     let mut flushes = Vec::new();
     while let Some(first) = rx.recv().await {
@@ -89,7 +100,8 @@ async fn publish_loop(publisher: ros2_client::Publisher<NodeEventArray>, run_id:
             }
         }
         if !events.is_empty() {
-            let header = Header { stamp: Time::from_secs_f64(epoch_secs()), frame_id: String::new() };
+            let stamp = sim_clock.as_ref().map(GapNode::now).unwrap_or_else(|| Time::from_secs_f64(epoch_secs()));
+            let header = Header { stamp, frame_id: String::new() };
             let batch = NodeEventArray { header, run_id: run_id.clone(), step, events };
             if let Err(e) = publisher.async_publish(batch).await {
                 tracing::warn!("{EVENTS_TOPIC}: {e:?}");
