@@ -118,7 +118,7 @@ async fn run_graph_ros_runs_pick_place_against_sim_node() {
     let seqs: Vec<u64> = events.iter().map(|e| e.seq).collect();
     assert_eq!(seqs, (0..seqs.len() as u64).collect::<Vec<_>>(), "every event, in order, without gaps");
     // Simulated seconds since the scene was loaded, not ~1.8e9 s of wall-clock time.
-    let last = events.last().unwrap().stamp.clone();
+    let last = events.last().unwrap().stamp;
     assert!(last.sec < 100_000 && (last.sec, last.nanosec) != (0, 0), "sim-time stamp {last:?}");
     let closed = |e: &NodeEvent| e.node_name == "grasping-top-down.close" && e.event_type == "node_finished";
     assert!(events.iter().any(|e| closed(e) && e.status == "ok"), "no finished grasp among {} events", events.len());
