@@ -398,6 +398,16 @@ fn sim_tools() -> Vec<(ToolDescriptor, ToolBody)> {
             ),
             get_object_pose,
         ),
+        (
+            describe(
+                "sim.get_world",
+                "The checkpoint snapshot of the world (bodies, containers, contacts, robot, the episode's earlier snapshots) as {world}; privileged: what checkpoints read when the simulator runs in another process",
+                json!({}),
+                &[],
+                &[PRIVILEGED],
+            ),
+            get_world,
+        ),
     ]
 }
 
@@ -601,6 +611,11 @@ fn get_task(st: &mut SimState, c: &Call) -> Result<Value, ToolError> {
         ("target", Value::from(target)),
         ("container", Value::from(container)),
     ]))
+}
+
+fn get_world(st: &mut SimState, c: &Call) -> Result<Value, ToolError> {
+    let world = serde_json::to_value(st.core_world()).map_err(|e| ToolError::failed(&c.tool, e.to_string()))?;
+    Ok(Value::map([("world", Value::from(world))]))
 }
 
 fn get_object_pose(st: &mut SimState, c: &Call) -> Result<Value, ToolError> {

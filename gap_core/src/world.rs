@@ -14,7 +14,7 @@ pub trait WorldSource: Send + Sync {
 }
 
 /// An axis-aligned box in the world frame.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Aabb {
     pub min: [f64; 3],
     pub max: [f64; 3],
@@ -37,7 +37,7 @@ impl Aabb {
 }
 
 /// One rigid body of the scene.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Body {
     pub name: String,
     pub position: [f64; 3],
@@ -49,7 +49,7 @@ pub struct Body {
 }
 
 /// The robot part of a snapshot.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Robot {
     pub joint_pos: Vec<f64>,
     pub ee_position: [f64; 3],
@@ -72,7 +72,8 @@ impl Robot {
 pub const ROBOT_LINK_PREFIXES: [&str; 4] = ["robot", "panda_", "Robotiq", "finger_"];
 
 /// A snapshot of the world.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct World {
     pub bodies: Vec<Body>,
     /// Named regions (areas of the table) as boxes.
@@ -392,5 +393,37 @@ mod tests {
         let w = scene();
         assert!(w.bodies[0].is_axis_aligned(2, 2, 0.2));
         assert!(!w.bodies[0].is_axis_aligned(0, 2, 0.2));
+    }
+}
+
+/// Snapshots fetched by calling a tool of the registry (e.g. `sim.get_world` of a simulator in
+/// another process): the tool returns `{"world": <World as JSON>}`.
+pub struct ToolWorldSource {
+    registry: std::sync::Arc<crate::ToolRegistry>,
+    tool: String,
+}
+
+impl ToolWorldSource {
+    pub fn new(registry: std::sync::Arc<crate::ToolRegistry>, tool: impl Into<String>) -> Self {
+        ToolWorldSource { registry, tool: tool.into() }
+    }
+}
+
+impl WorldSource for ToolWorldSource {
+    fn snapshot(&self) -> BoxFuture<'_, Option<World>> {
+        Box::pin(async move {
+            let ctx = crate::ToolContext::new("world_snapshot", self.registry.clone(), Default::default());
+            let reply = match self.registry.call(ctx, &self.tool, crate::ValueMap::new()).await {
+                Ok(v) => v,
+                Err(e) => {
+                    tracing::warn!("world snapshot through {}: {e}", self.tool);
+                    return None;
+                }
+            };
+            let world = reply.get("world").map(crate::Value::to_json)?;
+            serde_json::from_value(world)
+                .map_err(|e| tracing::warn!("world snapshot through {}: not a world: {e}", self.tool))
+                .ok()
+        })
     }
 }

@@ -244,14 +244,24 @@ pub async fn setup(
     };
     #[cfg(not(feature = "ros"))]
     let _ = wf;
+    let registry = Arc::new(registry);
+    // A simulator in another process offers its snapshots as a (privileged) tool.
+    let world = world.or_else(|| {
+        registry.contains(WORLD_TOOL).then(|| {
+            Arc::new(gap_core::world::ToolWorldSource::new(registry.clone(), WORLD_TOOL)) as Arc<dyn WorldSource>
+        })
+    });
     Ok(Setup {
-        registry: Arc::new(registry),
+        registry,
         world,
         bundles,
         #[cfg(feature = "ros")]
         ros,
     })
 }
+
+/// The tool through which a remote simulator gives checkpoints their world snapshots.
+const WORLD_TOOL: &str = "sim.get_world";
 
 /// `--ros` without the `ros` feature, or `--ros-args` without `--ros`, is a usage error.
 fn check_ros_flags(args: &RunArgs) -> Result<(), CliError> {

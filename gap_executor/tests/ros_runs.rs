@@ -117,6 +117,10 @@ async fn run_graph_ros_runs_pick_place_against_sim_node() {
     assert!(events.iter().all(|e| e.run_id == "run"), "run id is the trace directory's name");
     let seqs: Vec<u64> = events.iter().map(|e| e.seq).collect();
     assert_eq!(seqs, (0..seqs.len() as u64).collect::<Vec<_>>(), "every event, in order, without gaps");
+    // Checkpoints read the world through sim_node's sim.get_world.
+    let checkpoint = |e: &&NodeEvent| e.event_type == "checkpoint_evaluated";
+    assert!(events.iter().filter(checkpoint).count() >= 2, "checkpoints ran");
+    assert!(events.iter().filter(checkpoint).all(|e| e.detail_json.contains("\"passed\":true")), "{events:?}");
     // Simulated seconds since the scene was loaded, not ~1.8e9 s of wall-clock time.
     let last = events.last().unwrap().stamp;
     assert!(last.sec < 100_000 && (last.sec, last.nanosec) != (0, 0), "sim-time stamp {last:?}");
