@@ -9,7 +9,9 @@
 //! `ROS_DOMAIN_ID` (0 if unset), service mapping from `RMW_IMPLEMENTATION` (parameter
 //! `service_mapping` overrides it). See `gap_connector_sim::ros` for topics, actions and
 //! parameters; every `robot.*`, `sim.*` and `perception.*` tool is served at
-//! `/gap/tool/<namespace>/<function>` and listed on `/gap/tool_catalog`. Stops on Ctrl-C /
+//! `/gap/tool/<namespace>/<function>` and listed on `/gap/tool_catalog` — or only the
+//! namespaces of the `serve_tools` parameter (`-p serve_tools:=[sim,perception]` when
+//! `gap_connector_real`'s node serves `robot.*` on top of this driver). Stops on Ctrl-C /
 //! SIGTERM. Exit codes: 0 stopped, 1 failed, 2 bad command line.
 
 use std::process::ExitCode;
@@ -84,11 +86,20 @@ async fn run() -> Result<(), Failure> {
     let domain = domain_id_from_env().map_err(|e| Failure::Usage(e.into()))?;
     let node = GapNode::with_parameters(NODE_NAME, "/", ros, domain, config.parameters()).map_err(DriverError::from)?;
 
-    // Every simulator tool as a CallTool service, plus the catalog.
-    let mut registry = ToolRegistry::new();
-    connector.register_tools(&mut registry).map_err(|e| Failure::Run(format!("registering the tools: {e}")))?;
-    let tools = serve_registry(&node, Arc::new(registry), &[], config.service_mapping)
-        .map_err(|e| Failure::Run(format!("serving the tools: {e}")))?;
+    // The simulator's tools of the `serve_tools` namespaces as CallTool services, plus the
+    // catalog (none when `serve_tools` is empty).
+    let tools = match config.tool_filter() {
+        Some(filter) => {
+            let mut registry = ToolRegistry::new();
+            connector.register_tools(&mut registry).map_err(|e| Failure::Run(format!("registering the tools: {e}")))?;
+            let filter: Vec<&str> = filter.iter().map(String::as_str).collect();
+            Some(
+                serve_registry(&node, Arc::new(registry), &filter, config.service_mapping)
+                    .map_err(|e| Failure::Run(format!("serving the tools: {e}")))?,
+            )
+        }
+        None => None,
+    };
 
     let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
         .map_err(|e| Failure::Run(format!("installing the SIGTERM handler: {e}")))?;

@@ -39,7 +39,9 @@
 //! The entry point takes a node the caller created (`GapNode` runs its spinner), so the
 //! simulator's tools can be served on the same node: `sim_node` also serves every `robot.*`,
 //! `sim.*` and `perception.*` tool as a `gap_msgs/srv/CallTool` service with a `ToolCatalog`
-//! on `/gap/tool_catalog` (`gap_ros::tool_server::serve_registry`). The command line, name
+//! on `/gap/tool_catalog` (`gap_ros::tool_server::serve_registry`); the `serve_tools`
+//! parameter narrows that to some namespaces (as `gap_connector_real`'s driver:
+//! `[sim, perception]`, so `robot.*` is served once, by the real connector). The command line, name
 //! resolution, remapping, parameters and QoS profiles are gap_ros's. No ROS install is needed:
 //! DDS is `ros2-client`/`rustdds`.
 
@@ -130,6 +132,21 @@ pub struct DriverConfig {
     /// `service_mapping`: `enhanced` (Fast DDS, default), `cyclone` or `basic`, for the action servers
     /// and the tool services (`sim_node` defaults it from `RMW_IMPLEMENTATION`).
     pub service_mapping: ServiceMapping,
+    /// `serve_tools`: the tool namespaces `sim_node` serves over CallTool (default all of
+    /// [`TOOL_NAMESPACES`]; `[]` serves none). As the driver of `gap_connector_real`, which
+    /// serves its own `robot.*`, run it with `[sim, perception]` so no tool name is served twice.
+    pub serve_tools: Vec<String>,
+}
+
+/// The tool namespaces `sim_node` can serve.
+pub const TOOL_NAMESPACES: [&str; 3] = ["robot", "sim", "perception"];
+
+impl DriverConfig {
+    /// The `gap_ros::tool_server::serve_registry` filter for [`DriverConfig::serve_tools`]
+    /// (`None`: serve nothing).
+    pub fn tool_filter(&self) -> Option<Vec<String>> {
+        (!self.serve_tools.is_empty()).then(|| self.serve_tools.iter().map(|ns| format!("{ns}.*")).collect())
+    }
 }
 
 impl Default for DriverConfig {
@@ -151,6 +168,7 @@ impl Default for DriverConfig {
             goal_time_tolerance: 1.0,
             allow_partial_joints_goal: false,
             service_mapping: ServiceMapping::Enhanced,
+            serve_tools: TOOL_NAMESPACES.iter().map(|s| s.to_string()).collect(),
         }
     }
 }
@@ -261,6 +279,20 @@ impl DriverConfig {
                     }
                 }
             }
+            "serve_tools" => {
+                let namespaces = match value {
+                    ParameterValue::StringArray(items) => items.iter().map(|s| s.trim().to_string()).collect(),
+                    ParameterValue::String(s) if s.trim().is_empty() => Vec::new(),
+                    other => param_list(name, other)?,
+                };
+                if let Some(bad) = namespaces.iter().find(|n| !TOOL_NAMESPACES.contains(&n.as_str())) {
+                    return Err(DriverError::Param {
+                        name: name.into(),
+                        detail: format!("unknown tool namespace `{bad}` (known: {TOOL_NAMESPACES:?})"),
+                    });
+                }
+                self.serve_tools = namespaces;
+            }
             "use_sim_time" => {
                 param_bool(name, value)?;
             }
@@ -309,6 +341,7 @@ impl DriverConfig {
                     .into(),
                 ),
             ),
+            ("serve_tools", P::StringArray(self.serve_tools.clone())),
         ]
         .into_iter()
         .map(|(n, v): (&str, ParameterValue)| (n.to_string(), v))
@@ -350,8 +383,23 @@ mod tests {
         assert!(set(&mut c, "arm_controller", "3").is_err());
         assert!(set(&mut c, "cameras", "[nope]").is_err());
         assert!(set(&mut c, "bogus", "1").is_err());
-        assert_eq!(c.parameters().len(), 16);
+        assert_eq!(c.parameters().len(), 17);
         let p = c.parameters();
         assert!(p.contains(&("service_mapping".to_string(), ParameterValue::String("cyclone".into()))));
+    }
+
+    #[test]
+    fn serve_tools_selects_namespaces() {
+        let mut c = DriverConfig::default();
+        assert_eq!(c.tool_filter(), Some(vec!["robot.*".into(), "sim.*".into(), "perception.*".into()]));
+        set(&mut c, "serve_tools", "[sim, perception]").unwrap();
+        assert_eq!(c.tool_filter(), Some(vec!["sim.*".to_string(), "perception.*".to_string()]));
+        set(&mut c, "serve_tools", "sim").unwrap();
+        assert_eq!(c.serve_tools, vec!["sim".to_string()]);
+        set(&mut c, "serve_tools", "[]").unwrap();
+        assert_eq!(c.tool_filter(), None);
+        let e = set(&mut c, "serve_tools", "[robot, policy]").unwrap_err().to_string();
+        assert!(e.contains("unknown tool namespace `policy`"), "{e}");
+        assert!(c.parameters().contains(&("serve_tools".to_string(), ParameterValue::StringArray(vec![]))));
     }
 }

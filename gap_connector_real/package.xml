@@ -1,0 +1,12 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>gap_connector_real</name>
+  <version>0.1.0</version>
+  <description>The robot.* tools of gap on top of an existing ROS 2 driver: /joint_states, a FollowJointTrajectory controller, a GripperCommand action, camera Image and CameraInfo topics and tf, named in a YAML config; binary real_connector_node serves them over CallTool.</description>
+  <maintainer email="gap@example.invalid">gap developers</maintainer>
+  <license>Apache-2.0</license>
+  <export>
+    <build_type>ament_cargo</build_type>
+  </export>
+</package>

@@ -1,0 +1,134 @@
+//! `real_connector_node`: the real connector as a ROS 2 node — subscribes to a robot driver's
+//! topics, drives its actions, and serves the `robot.*` tools as CallTool services with a
+//! ToolCatalog on `/gap/tool_catalog`.
+//!
+//! ```text
+//! real_connector_node --config PATH [--ros-args -p config:=PATH -r __ns:=/x -r __node:=name -r from:=to --params-file f.yaml]
+//! ```
+//!
+//! The config (YAML, see `gap_connector_real::config`) comes from `--config` or the `config`
+//! parameter (`--config` wins). Topic and action names of the config are resolved in the
+//! node's namespace and can be remapped with `-r`. Node name `real_connector_node`, DDS domain
+//! from `ROS_DOMAIN_ID`, service mapping from the config or `RMW_IMPLEMENTATION`. Prints
+//! `READY <node>` once serving. Stops on Ctrl-C / SIGTERM. Exit codes: 0 stopped, 1 failed,
+//! 2 bad command line or config.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+
+use gap_connector_real::{Config, ConnectorError, attach};
+use gap_core::ToolRegistry;
+use gap_ros::node::{GapNode, domain_id_from_env};
+use gap_ros::tool_server::serve_registry;
+use ros2_client::ParameterValue;
+
+const NODE_NAME: &str = "real_connector_node";
+const USAGE: &str = "usage: real_connector_node --config PATH [--ros-args -p config:=PATH -r __ns:=/x -r __node:=name -r from:=to --params-file f.yaml]";
+
+/// Why the node stopped.
+#[derive(Debug, thiserror::Error)]
+enum Failure {
+    /// A bad command line or config (exit 2).
+    #[error("{0}")]
+    Usage(String),
+    /// Anything else (exit 1).
+    #[error("{0}")]
+    Run(String),
+}
+
+/// `--config PATH` from the node's own arguments: `Ok(None)` when absent, `Err` for `--help`
+/// (with the usage text) or an unknown argument.
+fn config_flag(own: &[String]) -> Result<Option<PathBuf>, Failure> {
+    let mut path = None;
+    let mut it = own.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--config" => {
+                path = Some(PathBuf::from(
+                    it.next().ok_or_else(|| Failure::Usage(format!("--config needs a value\n{USAGE}")))?,
+                ))
+            }
+            "-h" | "--help" => return Err(Failure::Usage(USAGE.into())),
+            other => match other.strip_prefix("--config=") {
+                Some(v) => path = Some(PathBuf::from(v)),
+                None => return Err(Failure::Usage(format!("unknown argument `{other}`\n{USAGE}"))),
+            },
+        }
+    }
+    Ok(path)
+}
+
+async fn run() -> Result<(), Failure> {
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    if argv.iter().any(|a| a == "-h" || a == "--help") {
+        println!("{USAGE}");
+        return Ok(());
+    }
+    let ros = gap_ros::args::parse(&argv).map_err(|e| Failure::Usage(e.to_string()))?;
+    let flag = config_flag(&ros.user_args)?;
+    let params = ros
+        .parameters_for(&ros.namespace_or("/"), ros.node_name_or(NODE_NAME), |p| std::fs::read_to_string(p))
+        .map_err(|e| Failure::Usage(e.to_string()))?;
+    let mut param = None;
+    for (name, value) in &params {
+        match (name.as_str(), value) {
+            ("config", ParameterValue::String(s)) => param = Some(PathBuf::from(s)),
+            ("config", other) => return Err(Failure::Usage(format!("parameter `config`: {other:?} is not a path"))),
+            ("use_sim_time", _) => {}
+            (other, _) => {
+                return Err(Failure::Usage(format!("unknown parameter `{other}` (this node has `config`)")));
+            }
+        }
+    }
+    let path = flag.or(param).ok_or_else(|| Failure::Usage(format!("no config given\n{USAGE}")))?;
+    let config = Config::load(&path).map_err(|e| Failure::Usage(e.to_string()))?;
+    let mapping = config.service_mapping();
+
+    let domain = domain_id_from_env().map_err(|e| Failure::Usage(e.to_string()))?;
+    let declared = vec![("config".to_string(), ParameterValue::String(path.display().to_string()))];
+    let node =
+        GapNode::with_parameters(NODE_NAME, "/", ros, domain, declared).map_err(|e| Failure::Run(e.to_string()))?;
+    let mut registry = ToolRegistry::new();
+    attach(config, &node, &mut registry).map_err(|e| match e {
+        ConnectorError::Config(c) => Failure::Usage(c.to_string()),
+        other => Failure::Run(other.to_string()),
+    })?;
+    let server = serve_registry(&node, Arc::new(registry), &[], mapping)
+        .map_err(|e| Failure::Run(format!("serving the tools: {e}")))?;
+    println!("READY {}", server.catalog().node);
+
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .map_err(|e| Failure::Run(format!("installing the SIGTERM handler: {e}")))?;
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term.recv() => {}
+    }
+    drop(server);
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        tracing_subscriber::EnvFilter::new("info,rustdds=warn,ros2_client=warn,ros2_client::service::wrappers=error")
+    });
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+    let rt = match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("real_connector_node: cannot start the async runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match rt.block_on(run()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e @ Failure::Usage(_)) => {
+            eprintln!("real_connector_node: {e}");
+            ExitCode::from(2)
+        }
+        Err(e @ Failure::Run(_)) => {
+            eprintln!("real_connector_node: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
