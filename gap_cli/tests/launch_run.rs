@@ -288,7 +288,8 @@ fn workspace_binary_with(krate: &str, bin: &str, features: &[&str]) -> PathBuf {
 fn sim_launch_runs_sim_node() {
     let sim_node = workspace_binary("gap_connector_sim", "sim_node");
     let target = sim_node.parent().unwrap().parent().unwrap().to_str().unwrap().to_string();
-    let domain = (std::process::id() % 100 + 120).to_string();
+    let lease = gap_ros::testing::DomainLease::take();
+    let domain = lease.env_value();
     let env = [("CARGO_TARGET_DIR", target.as_str()), ("ROS_DOMAIN_ID", domain.as_str())];
     let file = repo().join("launch_yaml/sim.launch.yaml");
     let mut launch = Launched::start(&file, &["namespace:=/launch_test", "camera_rate:=2.0"], &env);
@@ -315,7 +316,8 @@ fn sim_pick_place_launch_completes_the_task() {
     let sim_node = workspace_binary("gap_connector_sim", "sim_node");
     workspace_binary_with("gap_executor", "run_graph", &["ros"]);
     let target = sim_node.parent().unwrap().parent().unwrap().to_str().unwrap().to_string();
-    let domain = (std::process::id() % 100 + 20).to_string();
+    let lease = gap_ros::testing::DomainLease::take();
+    let domain = lease.env_value();
     let env = [("CARGO_TARGET_DIR", target.as_str()), ("ROS_DOMAIN_ID", domain.as_str())];
     let traces = tempfile::tempdir().unwrap();
     let trace_arg = format!("trace_dir:={}", traces.path().join("pick_place").display());
@@ -329,4 +331,25 @@ fn sim_pick_place_launch_completes_the_task() {
     let dag = std::fs::read_to_string(traces.path().join("pick_place/dag_trace.json")).unwrap();
     let dag: serde_json::Value = serde_json::from_str(&dag).unwrap();
     assert_eq!(dag["status"], "success");
+}
+
+/// The real-robot deployment shape on the simulator: `sim_node` as the driver (serving only
+/// `sim.*`/`perception.*`), `real_connector_node` mapping `robot.*` onto its controllers, and
+/// `run_graph --ros` running pick-and-place against both.
+#[test]
+fn real_connector_launch_completes_the_task() {
+    let sim_node = workspace_binary("gap_connector_sim", "sim_node");
+    workspace_binary("gap_connector_real", "real_connector_node");
+    workspace_binary_with("gap_executor", "run_graph", &["ros"]);
+    let target = sim_node.parent().unwrap().parent().unwrap().to_str().unwrap().to_string();
+    let lease = gap_ros::testing::DomainLease::take();
+    let domain = lease.env_value();
+    let env = [("CARGO_TARGET_DIR", target.as_str()), ("ROS_DOMAIN_ID", domain.as_str())];
+    let traces = tempfile::tempdir().unwrap();
+    let trace_arg = format!("trace_dir:={}", traces.path().join("real").display());
+    let file = repo().join("launch_yaml/real_connector_pick_place.launch.yaml");
+    let (code, out) = Launched::start(&file, &[trace_arg.as_str()], &env).finish();
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("[run_graph-3] task completed (sim.check_success): true"), "{out}");
+    assert!(out.contains("[INFO] [real_connector_node-2]: process has finished cleanly"), "{out}");
 }

@@ -1,8 +1,6 @@
 //! Test rig: `sim_node` (gap_connector_sim's driver binary) and `real_connector_node` as child
 //! processes, each test on its own ROS_DOMAIN_ID, and a client node in the test process.
 
-use std::fs::OpenOptions;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, OnceLock};
@@ -50,41 +48,11 @@ pub fn sim_node_bin() -> PathBuf {
     .clone()
 }
 
-/// A ROS_DOMAIN_ID held by this process (a lock file under the temp dir, reclaimed when its
-/// process is gone). 221..=232: above the ids gap_connector_sim's tests use (20..=218), so the
-/// two packages' tests can run at once.
-pub struct Domain {
-    pub id: u16,
-    lock: PathBuf,
-}
-
-impl Drop for Domain {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.lock);
-    }
-}
+/// A ROS_DOMAIN_ID of this test's own (shared with every gap test suite's leases).
+pub type Domain = gap_ros::testing::DomainLease;
 
 pub fn domain() -> Domain {
-    for _round in 0..600 {
-        for id in 221..=232u16 {
-            let lock = std::env::temp_dir().join(format!("gap_connector_real_domain_{id}.lock"));
-            match OpenOptions::new().write(true).create_new(true).open(&lock) {
-                Ok(mut f) => {
-                    let _ = write!(f, "{}", std::process::id());
-                    return Domain { id, lock };
-                }
-                Err(_) => {
-                    let holder = std::fs::read_to_string(&lock).ok().and_then(|s| s.trim().parse::<u32>().ok());
-                    let alive = holder.is_some_and(|pid| Path::new(&format!("/proc/{pid}")).exists());
-                    if !alive {
-                        let _ = std::fs::remove_file(&lock);
-                    }
-                }
-            }
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    panic!("no free ROS_DOMAIN_ID in 221..=232 within 60 s");
+    Domain::take()
 }
 
 /// A child process, killed and reaped on drop.

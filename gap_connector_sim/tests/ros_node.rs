@@ -5,7 +5,6 @@
 
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU16, Ordering};
 use std::time::{Duration, Instant};
 
 use gap_core::types::Se3Pose;
@@ -21,17 +20,10 @@ use gap_msgs::trajectory_msgs::JointTrajectoryPoint;
 use gap_ros::args::RosArgs;
 use gap_ros::node::{GapNode, Wire, qos};
 use gap_ros::remote_tools::{self, RemoteOptions};
+use gap_ros::testing::DomainLease;
 use ros2_client::action::GoalStatusEnum;
 use ros2_client::qos::History;
 use ros2_client::{ActionClient, QosProfile, ServiceMapping, Subscription};
-
-static NEXT_DOMAIN: AtomicU16 = AtomicU16::new(0);
-
-/// A domain id no other test of this run uses (and unlikely to collide with a parallel run).
-fn fresh_domain() -> u16 {
-    let base = 20 + (std::process::id() % 40) as u16 * 5;
-    base + NEXT_DOMAIN.fetch_add(1, Ordering::SeqCst)
-}
 
 /// The `sim_node` child; killed (and reaped) on drop.
 struct SimNode(Child);
@@ -125,7 +117,8 @@ fn arm_of(js: &JointState) -> Vec<f64> {
 /// Topics, frames and both action servers of `sim_node`, like a real driver.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sim_node_publishes_sensors_and_serves_controllers() {
-    let domain = fresh_domain();
+    let lease = DomainLease::take();
+    let domain = lease.id;
     let _sim = SimNode::start(domain, &[]);
     let node = client_node(domain, "sim_node_test_client");
     let js_sub = subscribe::<JointState>(&node, "/joint_states", best_effort());
@@ -241,7 +234,8 @@ async fn sim_node_publishes_sensors_and_serves_controllers() {
 /// Namespace, node name, remapping and the joint state rate parameter.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sim_node_honours_ros_args_and_rates() {
-    let domain = fresh_domain();
+    let lease = DomainLease::take();
+    let domain = lease.id;
     let _sim = SimNode::start(
         domain,
         &[
@@ -295,7 +289,8 @@ async fn sim_node_honours_ros_args_and_rates() {
 /// requests and replies.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sim_node_serves_its_tools_over_call_tool() {
-    let domain = fresh_domain();
+    let lease = DomainLease::take();
+    let domain = lease.id;
     let _sim = SimNode::start(domain, &[]);
     let node = client_node(domain, "sim_node_tool_client");
     let catalogs = remote_tools::discover_until(&node, Duration::from_secs(60), |c| {
@@ -358,7 +353,8 @@ fn python_cyclonedds_peer_reads_joint_states_and_images() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let python = root.join(".deps/venv/bin/python");
     assert!(python.exists(), "{} missing: run scripts/setup_python.sh", python.display());
-    let domain = fresh_domain();
+    let lease = DomainLease::take();
+    let domain = lease.id;
     let _sim = SimNode::start(domain, &[]);
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/cyclonedds_peer.py");
     let out = Command::new(&python).arg(&script).arg(domain.to_string()).arg("60").output().expect("run python");

@@ -336,6 +336,38 @@ pub fn stub_world(body_names: &[&str], container_names: &[&str]) -> World {
     }
 }
 
+/// Snapshots fetched by calling a tool of the registry (e.g. `sim.get_world` of a simulator in
+/// another process): the tool returns `{"world": <World as JSON>}`.
+pub struct ToolWorldSource {
+    registry: std::sync::Arc<crate::ToolRegistry>,
+    tool: String,
+}
+
+impl ToolWorldSource {
+    pub fn new(registry: std::sync::Arc<crate::ToolRegistry>, tool: impl Into<String>) -> Self {
+        ToolWorldSource { registry, tool: tool.into() }
+    }
+}
+
+impl WorldSource for ToolWorldSource {
+    fn snapshot(&self) -> BoxFuture<'_, Option<World>> {
+        Box::pin(async move {
+            let ctx = crate::ToolContext::new("world_snapshot", self.registry.clone(), Default::default());
+            let reply = match self.registry.call(ctx, &self.tool, crate::ValueMap::new()).await {
+                Ok(v) => v,
+                Err(e) => {
+                    tracing::warn!("world snapshot through {}: {e}", self.tool);
+                    return None;
+                }
+            };
+            let world = reply.get("world").map(crate::Value::to_json)?;
+            serde_json::from_value(world)
+                .map_err(|e| tracing::warn!("world snapshot through {}: not a world: {e}", self.tool))
+                .ok()
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -393,37 +425,5 @@ mod tests {
         let w = scene();
         assert!(w.bodies[0].is_axis_aligned(2, 2, 0.2));
         assert!(!w.bodies[0].is_axis_aligned(0, 2, 0.2));
-    }
-}
-
-/// Snapshots fetched by calling a tool of the registry (e.g. `sim.get_world` of a simulator in
-/// another process): the tool returns `{"world": <World as JSON>}`.
-pub struct ToolWorldSource {
-    registry: std::sync::Arc<crate::ToolRegistry>,
-    tool: String,
-}
-
-impl ToolWorldSource {
-    pub fn new(registry: std::sync::Arc<crate::ToolRegistry>, tool: impl Into<String>) -> Self {
-        ToolWorldSource { registry, tool: tool.into() }
-    }
-}
-
-impl WorldSource for ToolWorldSource {
-    fn snapshot(&self) -> BoxFuture<'_, Option<World>> {
-        Box::pin(async move {
-            let ctx = crate::ToolContext::new("world_snapshot", self.registry.clone(), Default::default());
-            let reply = match self.registry.call(ctx, &self.tool, crate::ValueMap::new()).await {
-                Ok(v) => v,
-                Err(e) => {
-                    tracing::warn!("world snapshot through {}: {e}", self.tool);
-                    return None;
-                }
-            };
-            let world = reply.get("world").map(crate::Value::to_json)?;
-            serde_json::from_value(world)
-                .map_err(|e| tracing::warn!("world snapshot through {}: not a world: {e}", self.tool))
-                .ok()
-        })
     }
 }

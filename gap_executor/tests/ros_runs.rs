@@ -4,7 +4,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicU16, Ordering};
 use std::time::Duration;
 
 use futures::StreamExt;
@@ -12,15 +11,9 @@ use gap_msgs::gap::action::RunGraph;
 use gap_msgs::gap::{NodeEvent, NodeEventArray, RunGraphFeedback, RunGraphGoal, RunGraphResult};
 use gap_ros::args::RosArgs;
 use gap_ros::node::{GapNode, Wire, qos};
+use gap_ros::testing::DomainLease;
 use ros2_client::ActionClient;
 use ros2_client::service::ServiceMapping;
-
-static NEXT: AtomicU16 = AtomicU16::new(0);
-
-/// A ROS domain of this test process's own (tests in parallel do not hear each other).
-fn fresh_domain() -> u16 {
-    170 + (std::process::id() % 20) as u16 * 3 + NEXT.fetch_add(1, Ordering::SeqCst)
-}
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..").canonicalize().unwrap()
@@ -82,7 +75,8 @@ async fn collect_events(node: &GapNode, within: Duration) -> Vec<NodeEvent> {
 /// with `sim_node`'s `/clock` (the runner has `use_sim_time`).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn run_graph_ros_runs_pick_place_against_sim_node() {
-    let domain = fresh_domain();
+    let lease = DomainLease::take();
+    let domain = lease.id;
     let _sim = sim_node(domain);
     let listener = GapNode::new("events_listener", "/", RosArgs::default(), domain).unwrap();
     let events = tokio::spawn({
@@ -183,7 +177,8 @@ async fn result_of(client: &RunGraphClient, id: ros2_client::action::GoalId) -> 
 /// a missing workflow is `STATUS_INVALID`, and cancelling a goal cancels its run.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn executor_node_serves_run_graph_goals() {
-    let domain = fresh_domain();
+    let lease = DomainLease::take();
+    let domain = lease.id;
     let _sim = sim_node(domain);
     let traces = tempfile::tempdir().unwrap();
     let trace_root = format!("trace_root:={}", traces.path().display());

@@ -24,4 +24,5 @@ pub mod args;
 pub mod codec;
 pub mod node;
 pub mod remote_tools;
+pub mod testing;
 pub mod tool_server;

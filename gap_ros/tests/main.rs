@@ -16,11 +16,6 @@ use gap_ros::args::{self, RosArgs};
 use gap_ros::node::GapNode;
 use gap_ros::remote_tools::{self, RemoteOptions};
 
-/// A distinct domain per test and process.
-fn domain(test: u32) -> u16 {
-    (100 + (std::process::id() % 60) * 2 + test) as u16
-}
-
 /// The server process; killed when dropped.
 struct Server(Child);
 
@@ -75,7 +70,8 @@ async fn call_with(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn remote_tools_over_dds() {
-    let d = domain(0);
+    let lease = gap_ros::testing::DomainLease::take();
+    let d = lease.id;
     let _server = spawn_server(d, &[]);
     let mut options = RemoteOptions { call_timeout: Duration::from_secs(5), ..Default::default() };
     options.timeouts.insert("test.sleep".into(), Duration::from_millis(1500));
@@ -142,7 +138,8 @@ async fn remote_tools_over_dds() {
 /// patches/rustdds-0.15.1-datafrag-inline-qos.patch.)
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn large_payloads_over_dds() {
-    let d = domain(2);
+    let lease = gap_ros::testing::DomainLease::take();
+    let d = lease.id;
     let _server = spawn_server(d, &[]);
     let options = RemoteOptions { call_timeout: Duration::from_secs(5), ..Default::default() };
     let (r, _node) = remote_registry(d, "/gap_tool_server", options).await;
@@ -168,7 +165,8 @@ async fn large_payloads_over_dds() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn server_killed_mid_call_is_a_clear_error() {
-    let d = domain(1);
+    let lease = gap_ros::testing::DomainLease::take();
+    let d = lease.id;
     // Also checks that __node / __ns from the command line reach the graph.
     let mut server = spawn_server(d, &["--ros-args", "-r", "__node:=tools", "-r", "__ns:=/robot1"]);
     let options = RemoteOptions { call_timeout: Duration::from_secs(3), ..Default::default() };

@@ -1,0 +1,83 @@
+//! Test support for suites that talk DDS across processes: a [`DomainLease`] gives a test its
+//! own `ROS_DOMAIN_ID`, so tests running at once (in one suite or in several crates' suites)
+//! never hear each other's nodes.
+
+use std::fs::OpenOptions;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Domain ids handed out (0 is left to people's own nodes).
+const IDS: std::ops::RangeInclusive<u16> = 1..=232;
+
+/// A `ROS_DOMAIN_ID` held by this process: a lock file in the temp directory holding its pid,
+/// removed on drop and reclaimed from a process that died holding it.
+#[derive(Debug)]
+pub struct DomainLease {
+    pub id: u16,
+    lock: PathBuf,
+}
+
+impl DomainLease {
+    /// Takes a free domain, waiting (up to a minute) while all are taken.
+    ///
+    /// # Panics
+    /// When none frees up within a minute (test support: a loud failure is the point).
+    pub fn take() -> DomainLease {
+        let start = (std::process::id() % IDS.len() as u32) as u16;
+        for _round in 0..600 {
+            for k in 0..IDS.len() as u16 {
+                let id = IDS.start() + (start + k) % IDS.len() as u16;
+                if let Some(lease) = Self::try_take(id) {
+                    return lease;
+                }
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        panic!("no free ROS_DOMAIN_ID in {IDS:?} within 60 s");
+    }
+
+    fn try_take(id: u16) -> Option<DomainLease> {
+        let lock = std::env::temp_dir().join(format!("gap_ros_domain_{id}.lock"));
+        match OpenOptions::new().write(true).create_new(true).open(&lock) {
+            Ok(mut f) => {
+                let _ = write!(f, "{}", std::process::id());
+                Some(DomainLease { id, lock })
+            }
+            Err(_) => {
+                let holder = std::fs::read_to_string(&lock).ok().and_then(|s| s.trim().parse::<u32>().ok());
+                if !holder.is_some_and(|pid| Path::new(&format!("/proc/{pid}")).exists()) {
+                    let _ = std::fs::remove_file(&lock);
+                }
+                None
+            }
+        }
+    }
+
+    /// The id as the environment variable's value.
+    pub fn env_value(&self) -> String {
+        self.id.to_string()
+    }
+}
+
+impl Drop for DomainLease {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.lock);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn leases_are_exclusive_until_dropped() {
+        let a = DomainLease::take();
+        let b = DomainLease::take();
+        assert_ne!(a.id, b.id);
+        assert!(IDS.contains(&a.id) && IDS.contains(&b.id));
+        let id = a.id;
+        drop(a);
+        assert!(!std::env::temp_dir().join(format!("gap_ros_domain_{id}.lock")).exists());
+    }
+}
