@@ -12,7 +12,8 @@
 //!   trajectory types, control_msgs FollowJointTrajectory and GripperCommand, TFMessage, Log, Clock);
 //! - plain Rust serde types for each, one module per ROS package ([`builtin_interfaces`],
 //!   [`std_msgs`], [`geometry_msgs`], [`sensor_msgs`], [`trajectory_msgs`], [`control_msgs`],
-//!   [`tf2_msgs`], [`rcl_interfaces`], [`rosgraph_msgs`], and [`gap`] for ours), fields in `.msg` order, each with
+//!   [`tf2_msgs`], [`rcl_interfaces`], [`rosgraph_msgs`], [`lifecycle_msgs`], [`diagnostic_msgs`], and [`gap`] for
+//!   ours), fields in `.msg` order, each with
 //!   its ROS type name and text through [`Message`] (what an MCAP recorder writes as schema);
 //! - [`cdr`]: the CDR encoding ROS 2 puts on the wire and in bags (`to_vec`, `from_slice`);
 //! - [`msg_text`]: a small parser of interface text.
@@ -30,8 +31,10 @@ pub mod msg_text;
 
 pub mod builtin_interfaces;
 pub mod control_msgs;
+pub mod diagnostic_msgs;
 pub mod gap;
 pub mod geometry_msgs;
+pub mod lifecycle_msgs;
 pub mod rcl_interfaces;
 pub mod rosgraph_msgs;
 pub mod sensor_msgs;

@@ -17,7 +17,7 @@ use gap_msgs::{Bytes, Message, cdr};
 
 type Check = Box<dyn Fn(&[u8]) -> Result<(), String>>;
 
-struct Case {
+pub struct Case {
     type_name: &'static str,
     json: serde_json::Value,
     cdr: Vec<u8>,
@@ -25,7 +25,7 @@ struct Case {
     check: Check,
 }
 
-fn case<T: Message>(value: T) -> Case {
+pub fn case<T: Message>(value: T) -> Case {
     let cdr = cdr::to_vec(&value).unwrap();
     let back: T = cdr::from_slice(&cdr).unwrap_or_else(|e| panic!("{}: own round trip: {e}", T::TYPE_NAME));
     assert_eq!(back, value, "{}: own round trip", T::TYPE_NAME);
@@ -280,6 +280,9 @@ fn cases() -> Vec<Case> {
         }),
         case(RunGraphFeedback { event: node_event(9) }),
     ]
+    .into_iter()
+    .chain(crate::lifecycle_diagnostic_msgs::cases())
+    .collect()
 }
 
 fn interface_texts() -> (serde_json::Map<String, serde_json::Value>, serde_json::Map<String, serde_json::Value>) {
@@ -288,7 +291,9 @@ fn interface_texts() -> (serde_json::Map<String, serde_json::Value>, serde_json:
     let mut extra = serde_json::Map::new();
     for e in crate::msg_fields::entries() {
         let text = serde_json::Value::String(e.msg_text.to_string());
-        if e.type_name.starts_with("gap_msgs/") || e.type_name.starts_with("control_msgs/") {
+        // The Jazzy store has no service types: their parts are learnt from our text too.
+        let not_in_store = e.type_name.contains("/srv/");
+        if e.type_name.starts_with("gap_msgs/") || e.type_name.starts_with("control_msgs/") || not_in_store {
             extra.insert(e.type_name.into(), text);
         } else {
             standard.insert(e.type_name.into(), text);

@@ -3,4 +3,5 @@
 #![allow(clippy::unwrap_used)] // helpers outside #[test] fns panic on purpose
 
 mod cdr_bytes;
+mod lifecycle_diagnostic_msgs;
 mod msg_fields;

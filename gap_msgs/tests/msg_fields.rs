@@ -60,6 +60,21 @@ pub fn entries() -> Vec<Entry> {
         entry::<tf2_msgs::TFMessage>(),
         entry::<rcl_interfaces::Log>(),
         entry::<rosgraph_msgs::Clock>(),
+        entry::<lifecycle_msgs::State>(),
+        entry::<lifecycle_msgs::Transition>(),
+        entry::<lifecycle_msgs::TransitionDescription>(),
+        entry::<lifecycle_msgs::TransitionEvent>(),
+        entry::<<lifecycle_msgs::srv::ChangeState as Service>::Request>(),
+        entry::<<lifecycle_msgs::srv::ChangeState as Service>::Response>(),
+        entry::<<lifecycle_msgs::srv::GetState as Service>::Request>(),
+        entry::<<lifecycle_msgs::srv::GetState as Service>::Response>(),
+        entry::<<lifecycle_msgs::srv::GetAvailableStates as Service>::Request>(),
+        entry::<<lifecycle_msgs::srv::GetAvailableStates as Service>::Response>(),
+        entry::<<lifecycle_msgs::srv::GetAvailableTransitions as Service>::Request>(),
+        entry::<<lifecycle_msgs::srv::GetAvailableTransitions as Service>::Response>(),
+        entry::<diagnostic_msgs::KeyValue>(),
+        entry::<diagnostic_msgs::DiagnosticStatus>(),
+        entry::<diagnostic_msgs::DiagnosticArray>(),
         entry::<gap::ToolInfo>(),
         entry::<gap::ToolCatalog>(),
         entry::<gap::NodeEvent>(),
@@ -172,6 +187,9 @@ fn default_ok(field: &Field, v: &J) -> bool {
     }
 }
 
+/// The field rosidl adds to a message (or service part) without fields.
+const PLACEHOLDER: &str = "structure_needs_at_least_one_member";
+
 /// Checks one JSON value of type `type_name` against its `.msg` text; recurses into nested
 /// messages. Returns the problems found.
 fn check_value(type_name: &str, value: &J, by_name: &BTreeMap<&str, &Entry>, problems: &mut Vec<String>) {
@@ -185,7 +203,14 @@ fn check_value(type_name: &str, value: &J, by_name: &BTreeMap<&str, &Entry>, pro
         return;
     };
     let rust: Vec<&str> = obj.keys().map(String::as_str).collect();
-    let ros: Vec<&str> = section.fields.iter().map(|f| f.name.as_str()).collect();
+    let mut ros: Vec<&str> = section.fields.iter().map(|f| f.name.as_str()).collect();
+    if ros.is_empty() {
+        // rosidl gives a structure without fields one placeholder byte (rosbags does the same).
+        ros.push(PLACEHOLDER);
+        if obj.get(PLACEHOLDER) != Some(&J::from(0)) {
+            problems.push(format!("{type_name}: the placeholder {PLACEHOLDER} must be a uint8 defaulting to 0"));
+        }
+    }
     if rust != ros {
         problems.push(format!("{type_name}: Rust fields {rust:?} != .msg fields {ros:?}"));
         return;
@@ -313,7 +338,8 @@ fn rust_constants_match_msg_text() {
             ],
         ),
     ];
-    let rust: BTreeMap<&str, Vec<(&str, String)>> = rust.into_iter().collect();
+    let rust: BTreeMap<&str, Vec<(&str, String)>> =
+        rust.into_iter().chain(crate::lifecycle_diagnostic_msgs::constants()).collect();
     for e in entries() {
         let section = msg_text::parse_section(e.msg_text).unwrap();
         let ros: Vec<(&str, String)> = section.constants.iter().map(|c| (c.name.as_str(), c.value.clone())).collect();

@@ -5,8 +5,8 @@ Usage: rosbags_check.py CASES.json OUT.json
 CASES.json (written by tests/cdr_bytes.rs) is a list of
   {"type": "sensor_msgs/msg/Image", "value": <JSON of the Rust value>, "cdr": "<hex of gap's bytes>"}
 plus "interfaces": {type name: .msg text} for the types rosbags' Jazzy store lacks (control_msgs,
-gap_msgs; service and action parts are registered under pkg/msg/<Name>_<Part>, since rosbags
-resolves relative names from the type's own directory).
+gap_msgs, every service type; service and action parts are registered under
+pkg/msg/<Name>_<Part>, since rosbags resolves relative names from the type's own directory).
 
 For each case: build the value as a rosbags message, serialize_cdr it and compare with gap's bytes;
 deserialize gap's bytes and compare with the value. OUT.json gets rosbags' bytes (hex) per case

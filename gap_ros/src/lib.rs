@@ -15,6 +15,11 @@
 //! - [`remote_tools`]: [`remote_tools::discover`] and [`remote_tools::register_remote`] — other
 //!   nodes' tools as `gap_core::Tool`s with timeouts, one resend of a lost first request,
 //!   cancellation and typed errors.
+//! - [`lifecycle`]: managed nodes — the ROS 2 lifecycle state machine served on
+//!   `~/change_state`, `~/get_state`, ... and `~/transition_event` ([`lifecycle::Lifecycle`]),
+//!   and [`lifecycle::LifecycleGate`] for "am I active?" in node code;
+//! - [`diagnostics`]: node health on `/diagnostics` from named status tasks, as
+//!   `diagnostic_updater` publishes it ([`diagnostics::Diagnostics`]).
 //!
 //! Stack: `ros2-client` 0.12.1 on `rustdds` 0.15.1 (pure Rust DDS, no ROS install). Service
 //! mapping defaults to `Enhanced` (Fast DDS, the Jazzy default); `RMW_IMPLEMENTATION=
@@ -22,6 +27,8 @@
 
 pub mod args;
 pub mod codec;
+pub mod diagnostics;
+pub mod lifecycle;
 pub mod node;
 pub mod remote_tools;
 pub mod tool_server;

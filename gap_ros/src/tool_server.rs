@@ -24,6 +24,10 @@
 //! still running (same client, same tool and arguments) is not run again: it gets the running
 //! call's response.
 //!
+//! **Withdrawing.** A managed node serves its tools only while active: [`ToolServer::withdraw`]
+//! removes the services and publishes an empty catalog for the node (newer than the full one,
+//! so catalog readers drop the tools); serving again is a new [`serve_registry`].
+//!
 //! **Service mapping.** [`service_mapping_for`] picks `ServiceMapping::Enhanced` (Fast DDS, the
 //! Jazzy default RMW) unless `RMW_IMPLEMENTATION=rmw_cyclonedds_cpp`, which needs
 //! `ServiceMapping::Cyclone`.
@@ -31,6 +35,7 @@
 use std::collections::HashMap;
 use std::collections::hash_map::DefaultHasher;
 use std::hash::{Hash, Hasher};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use futures::StreamExt;
@@ -133,15 +138,37 @@ type CallServer = Server<Wire<CallToolRequest>, Wire<CallToolResponse>>;
 /// goes away).
 pub struct ToolServer {
     catalog: ToolCatalog,
-    _publisher: Publisher<ToolCatalog>,
+    publisher: Publisher<ToolCatalog>,
     cancel: CancellationToken,
     tasks: Vec<tokio::task::JoinHandle<()>>,
+    calls_served: Arc<AtomicU64>,
 }
 
 impl ToolServer {
     /// The catalog this server published.
     pub fn catalog(&self) -> &ToolCatalog {
         &self.catalog
+    }
+
+    /// How many calls its tools have run to the end (answered with a result or an error;
+    /// a duplicate request answered from a running call does not count again).
+    pub fn calls_served(&self) -> u64 {
+        self.calls_served.load(Ordering::Relaxed)
+    }
+
+    /// Stops serving: cancels running calls, removes the services and publishes an empty catalog
+    /// for the node (newer than the full one, so readers that keep the newest catalog per node
+    /// drop its tools). The catalog publisher stays until the server is dropped, so late joiners
+    /// get the empty catalog too. Calling it twice publishes one more empty catalog.
+    pub fn withdraw(&mut self) -> Result<(), ServeError> {
+        self.cancel.cancel();
+        for t in self.tasks.drain(..) {
+            t.abort();
+        }
+        self.catalog = ToolCatalog { stamp: now(), node: self.catalog.node.clone(), tools: Vec::new() };
+        self.publisher.publish(self.catalog.clone()).map_err(|e| ServeError::Publish(format!("{e:?}")))?;
+        tracing::info!("{} withdrew its tools", self.catalog.node);
+        Ok(())
     }
 }
 
@@ -171,16 +198,18 @@ pub fn serve_registry(
         infos.push(info);
     }
     let cancel = CancellationToken::new();
+    let calls_served = Arc::new(AtomicU64::new(0));
     let mut tasks = Vec::new();
     for info in &infos {
         let server = Arc::new(node.server::<CallTool>(&info.service, mapping)?);
-        tasks.push(tokio::spawn(serve_one(server, registry.clone(), info.name.clone(), cancel.clone())));
+        let served = calls_served.clone();
+        tasks.push(tokio::spawn(serve_one(server, registry.clone(), info.name.clone(), cancel.clone(), served)));
     }
     let publisher = node.publisher::<ToolCatalog>(CATALOG_TOPIC, qos::latched())?;
     let catalog = ToolCatalog { stamp: now(), node: node.fully_qualified_name().to_string(), tools: infos };
     publisher.publish(catalog.clone()).map_err(|e| ServeError::Publish(format!("{e:?}")))?;
     tracing::info!("{} serves {} tools", catalog.node, catalog.tools.len());
-    Ok(ToolServer { catalog, _publisher: publisher, cancel, tasks })
+    Ok(ToolServer { catalog, publisher, cancel, tasks, calls_served })
 }
 
 /// Requests being run: key → the ids waiting for the response.
@@ -192,7 +221,13 @@ fn request_key(id: &RmwRequestId, req: &CallToolRequest) -> (ros2_client::Gid, u
     (id.writer_gid, h.finish())
 }
 
-async fn serve_one(server: Arc<CallServer>, registry: Arc<ToolRegistry>, tool: String, cancel: CancellationToken) {
+async fn serve_one(
+    server: Arc<CallServer>,
+    registry: Arc<ToolRegistry>,
+    tool: String,
+    cancel: CancellationToken,
+    calls_served: Arc<AtomicU64>,
+) {
     let in_flight: InFlight = Arc::default();
     let requests = server.receive_request_stream();
     futures::pin_mut!(requests);
@@ -214,10 +249,11 @@ async fn serve_one(server: Arc<CallServer>, registry: Arc<ToolRegistry>, tool: S
             }
             map.insert(key, vec![id]);
         }
-        let (server, registry, tool, cancel, in_flight) =
-            (server.clone(), registry.clone(), tool.clone(), cancel.clone(), in_flight.clone());
+        let (server, registry, tool, cancel, in_flight, served) =
+            (server.clone(), registry.clone(), tool.clone(), cancel.clone(), in_flight.clone(), calls_served.clone());
         tokio::spawn(async move {
             let response = handle(&registry, &tool, req, cancel).await;
+            served.fetch_add(1, Ordering::Relaxed);
             let ids = in_flight.lock().unwrap_or_else(|p| p.into_inner()).remove(&key).unwrap_or_default();
             for id in ids {
                 if let Err(e) = server.async_send_response(id, Wire(response.clone())).await {

@@ -16,6 +16,8 @@ use gap_ros::args::{self, RosArgs};
 use gap_ros::node::GapNode;
 use gap_ros::remote_tools::{self, RemoteOptions};
 
+mod managed_node;
+
 /// A distinct domain per test and process.
 fn domain(test: u32) -> u16 {
     (100 + (std::process::id() % 60) * 2 + test) as u16

@@ -1,11 +1,28 @@
 //! A small node that serves test tools over CallTool (`test.echo`, `test.add`, `test.noop`,
 //! `test.sleep`, `test.fail`, `test.big`, `test.image`), for gap_ros's tests and benchmark,
-//! and as a demo: `gap_tool_server [--ros-args ...]`. Prints `READY <node>` once serving.
+//! and as a demo: `gap_tool_server [--ros-args ...]`. Prints `READY <node>` once serving (or,
+//! managed, once its lifecycle services are up).
+//!
+//! Parameters:
+//! - `managed` (bool, default false): run as a managed (lifecycle) node. It starts
+//!   `unconfigured`; `configure` builds the tools, `activate` serves them and publishes their
+//!   catalog, `deactivate` withdraws them (services gone, empty catalog), `cleanup` drops them,
+//!   `shutdown` ends in `finalized`. Drive it with `ros2 lifecycle set /gap_tool_server
+//!   configure` (see docs/lifecycle.md).
+//! - `diagnostic_updater.period` (seconds, default 1.0), `diagnostic_updater.use_fqn`: its
+//!   `/diagnostics` (status `<node>: tools`: tools served and calls served; managed, also
+//!   `<node>: lifecycle`).
 
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use gap_core::{FailureKind, FnTool, NdArray, Provider, ToolDescriptor, ToolError, ToolRegistry, Value};
+use gap_ros::diagnostics::{Diagnostics, DiagnosticsOptions, Status};
+use gap_ros::lifecycle::{CallbackReturn, Lifecycle, LifecycleGate, State};
+use gap_ros::node::GapNode;
+use gap_ros::tool_server::{ToolServer, serve_registry, service_mapping_from_env};
+use ros2_client::parameters::ParameterValue;
+use ros2_client::service::ServiceMapping;
 use serde_json::json;
 
 fn registry() -> Result<ToolRegistry, Box<dyn std::error::Error>> {
@@ -97,10 +114,10 @@ fn registry() -> Result<ToolRegistry, Box<dyn std::error::Error>> {
 
 #[tokio::main]
 async fn main() -> std::process::ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
-        .with_writer(std::io::stderr)
-        .init();
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        tracing_subscriber::EnvFilter::new("info,rustdds=warn,ros2_client=warn,ros2_client::service::wrappers=error")
+    });
+    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
     match run().await {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
@@ -113,15 +130,165 @@ async fn main() -> std::process::ExitCode {
 async fn run() -> Result<(), Box<dyn std::error::Error>> {
     let argv: Vec<String> = std::env::args().skip(1).collect();
     let args = gap_ros::args::parse(&argv)?;
-    let node = gap_ros::node::GapNode::from_env("gap_tool_server", "/", args)?;
-    let server = gap_ros::tool_server::serve_registry(
-        &node,
-        Arc::new(registry()?),
-        &[],
-        gap_ros::tool_server::service_mapping_from_env(),
-    )?;
-    println!("READY {}", server.catalog().node);
+    let params =
+        args.parameters_for(&args.namespace_or("/"), args.node_name_or(NODE_NAME), |p| std::fs::read_to_string(p))?;
+    let managed = match params.iter().rev().find(|(n, _)| n == "managed").map(|(_, v)| v) {
+        None => false,
+        Some(ParameterValue::Boolean(b)) => *b,
+        Some(other) => return Err(format!("parameter 'managed' must be true or false, not {other:?}").into()),
+    };
+    let diagnostics_options = DiagnosticsOptions::new("none").with_parameters(&params)?;
+    let mut declared = vec![("managed".to_string(), ParameterValue::Boolean(managed))];
+    declared.extend(diagnostics_options.parameters());
+    let node = GapNode::with_parameters(NODE_NAME, "/", args, gap_ros::node::domain_id_from_env()?, declared)?;
+    let mapping = service_mapping_from_env();
+    let tools = Arc::new(Mutex::new(Tools::default()));
+    let diagnostics = Diagnostics::start(&node, diagnostics_options)?;
+
+    if !managed {
+        let registry = Arc::new(registry()?);
+        let server = serve_registry(&node, registry.clone(), &[], mapping)?;
+        *lock(&tools) = Tools { registry: Some(registry), server: Some(server), serving: true, calls_before: 0 };
+        add_tools_status(&diagnostics, &tools, None);
+        println!("READY {}", node.fully_qualified_name());
+        tokio::signal::ctrl_c().await?;
+        return Ok(());
+    }
+
+    let lifecycle = managed_lifecycle(&node, &tools, mapping).serve(&node, mapping)?;
+    let gate = lifecycle.gate();
+    add_tools_status(&diagnostics, &tools, Some(gate.clone()));
+    diagnostics.add("lifecycle", move || {
+        let state = gate.state();
+        let status = match state {
+            State::Active | State::Inactive | State::Unconfigured => Status::ok(format!("{state}")),
+            State::Finalized => Status::warn("finalized: restart the node to use it again"),
+            _ => Status::ok(format!("in transition: {state}")),
+        };
+        status.with("state", state).with("state id", state.id())
+    });
+    println!("READY {}", node.fully_qualified_name());
     tokio::signal::ctrl_c().await?;
-    drop(server);
+    // As rclcpp's LifecycleNode on destruction: shut down unless finalized already.
+    if lifecycle.state() != State::Finalized {
+        let _ = lifecycle.shutdown().await;
+    }
     Ok(())
+}
+
+const NODE_NAME: &str = "gap_tool_server";
+
+/// The tools and their server, as the lifecycle moves.
+#[derive(Default)]
+struct Tools {
+    /// Built by `configure`, dropped by `cleanup`/`shutdown`.
+    registry: Option<Arc<ToolRegistry>>,
+    /// Serving, or withdrawn (kept for its catalog publisher, which holds the empty catalog).
+    server: Option<ToolServer>,
+    serving: bool,
+    /// Calls served by servers already dropped.
+    calls_before: u64,
+}
+
+impl Tools {
+    fn calls_served(&self) -> u64 {
+        self.calls_before + self.server.as_ref().map_or(0, ToolServer::calls_served)
+    }
+
+    fn replace_server(&mut self, server: Option<ToolServer>) {
+        if let Some(old) = self.server.take() {
+            self.calls_before += old.calls_served();
+        }
+        self.server = server;
+    }
+
+    fn withdraw(&mut self) -> Result<(), gap_ros::tool_server::ServeError> {
+        if let (true, Some(server)) = (self.serving, self.server.as_mut()) {
+            self.serving = false;
+            server.withdraw()?;
+        }
+        Ok(())
+    }
+
+    /// cleanup/shutdown: withdraw if serving, then drop everything.
+    fn drop_all(&mut self) -> Result<(), gap_ros::tool_server::ServeError> {
+        let withdrawn = self.withdraw();
+        self.replace_server(None);
+        self.registry = None;
+        withdrawn
+    }
+}
+
+fn lock(tools: &Mutex<Tools>) -> std::sync::MutexGuard<'_, Tools> {
+    tools.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Reports `<node>: tools`: how many are served and how many calls they answered.
+fn add_tools_status(diagnostics: &Diagnostics, tools: &Arc<Mutex<Tools>>, gate: Option<LifecycleGate>) {
+    let tools = tools.clone();
+    diagnostics.add("tools", move || {
+        let t = lock(&tools);
+        let served = if t.serving { t.server.as_ref().map_or(0, |s| s.catalog().tools.len()) } else { 0 };
+        let status = match (&gate, t.serving) {
+            (_, true) => Status::ok(format!("serving {served} tools")),
+            (Some(gate), false) => Status::ok(format!("not serving: the node is {}", gate.state())),
+            (None, false) => Status::error("not serving"),
+        };
+        status.with("tools served", served).with("calls served", t.calls_served())
+    });
+}
+
+fn result(what: &str, r: Result<(), String>) -> CallbackReturn {
+    match r {
+        Ok(()) => CallbackReturn::Success,
+        Err(e) => {
+            tracing::error!("{what}: {e}");
+            CallbackReturn::Failure
+        }
+    }
+}
+
+fn managed_lifecycle(node: &GapNode, tools: &Arc<Mutex<Tools>>, mapping: ServiceMapping) -> Lifecycle {
+    let (t_configure, t_activate, t_deactivate, t_cleanup, t_shutdown) =
+        (tools.clone(), tools.clone(), tools.clone(), tools.clone(), tools.clone());
+    let node = node.clone();
+    Lifecycle::new()
+        .on_configure(move |_| {
+            let tools = t_configure.clone();
+            async move {
+                result(
+                    "configure",
+                    registry().map(|r| lock(&tools).registry = Some(Arc::new(r))).map_err(|e| e.to_string()),
+                )
+            }
+        })
+        .on_activate(move |_| {
+            let (tools, node) = (t_activate.clone(), node.clone());
+            async move {
+                let mut t = lock(&tools);
+                let Some(registry) = t.registry.clone() else {
+                    return result("activate", Err("no tools: not configured".into()));
+                };
+                let served = serve_registry(&node, registry, &[], mapping).map_err(|e| e.to_string());
+                result(
+                    "activate",
+                    served.map(|server| {
+                        t.replace_server(Some(server));
+                        t.serving = true;
+                    }),
+                )
+            }
+        })
+        .on_deactivate(move |_| {
+            let tools = t_deactivate.clone();
+            async move { result("deactivate", lock(&tools).withdraw().map_err(|e| e.to_string())) }
+        })
+        .on_cleanup(move |_| {
+            let tools = t_cleanup.clone();
+            async move { result("cleanup", lock(&tools).drop_all().map_err(|e| e.to_string())) }
+        })
+        .on_shutdown(move |_| {
+            let tools = t_shutdown.clone();
+            async move { result("shutdown", lock(&tools).drop_all().map_err(|e| e.to_string())) }
+        })
 }
