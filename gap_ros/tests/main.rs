@@ -16,6 +16,8 @@ use gap_ros::args::{self, RosArgs};
 use gap_ros::node::GapNode;
 use gap_ros::remote_tools::{self, RemoteOptions};
 
+mod managed_node;
+
 /// The server process; killed when dropped.
 struct Server(Child);
 
