@@ -371,3 +371,76 @@ fn python_cyclonedds_peer_reads_joint_states_and_images() {
     assert_eq!(img["len"], 150_528);
     assert_eq!(img["frame_id"], "agentview_optical_frame");
 }
+
+type LifecycleClient = ros2_client::Client<
+    Wire<gap_msgs::lifecycle_msgs::ChangeStateRequest>,
+    Wire<gap_msgs::lifecycle_msgs::ChangeStateResponse>,
+>;
+
+/// Asks for `label`; the first request after discovery can be lost, so a missing reply is
+/// retried while the node is still in the state the transition starts from.
+async fn transition(client: &LifecycleClient, label: &str) -> bool {
+    use gap_msgs::lifecycle_msgs::{ChangeStateRequest, Transition};
+    for _ in 0..10 {
+        let req = ChangeStateRequest { transition: Transition::new(0, label) };
+        let id = client.async_send_request(Wire(req)).await.expect("send");
+        if let Ok(Ok(Wire(resp))) =
+            tokio::time::timeout(Duration::from_secs(3), client.async_receive_response(id)).await
+        {
+            return resp.success;
+        }
+    }
+    panic!("no answer to {label}");
+}
+
+/// Whether a joint state arrives within `within`.
+async fn publishes(sub: &Subscription<JointState>, within: Duration) -> bool {
+    while sub.take().ok().flatten().is_some() {}
+    tokio::time::timeout(within, sub.async_take()).await.is_ok()
+}
+
+/// `sim_node -p managed:=true` is a lifecycle node: silent while unconfigured and inactive,
+/// publishing and serving its tools while active, silent again after deactivate; `/diagnostics`
+/// reports the driver either way.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn managed_sim_node_publishes_only_while_active() {
+    use gap_msgs::diagnostic_msgs::DiagnosticArray;
+    use gap_msgs::lifecycle_msgs::srv::ChangeState;
+    let lease = DomainLease::take();
+    let domain = lease.id;
+    let _sim = SimNode::start(domain, &["--ros-args", "-p", "managed:=true", "-p", "diagnostic_updater.period:=0.2"]);
+    let node = client_node(domain, "lifecycle_operator");
+    let js = subscribe::<JointState>(&node, "/joint_states", best_effort());
+    let diag = subscribe::<DiagnosticArray>(&node, "/diagnostics", qos::reliable());
+    let client: LifecycleClient =
+        node.client::<ChangeState>("/sim_node/change_state", ServiceMapping::Enhanced).unwrap();
+
+    let report = tokio::time::timeout(Duration::from_secs(60), async {
+        loop {
+            let (d, _) = diag.async_take().await.expect("diagnostics");
+            if let Some(s) = d.status.into_iter().find(|s| s.name == "sim_node: driver") {
+                return s;
+            }
+        }
+    })
+    .await
+    .expect("sim_node: driver on /diagnostics");
+    assert!(report.values.iter().any(|kv| kv.key == "state" && kv.value == "unconfigured"), "{report:?}");
+    assert!(!publishes(&js, Duration::from_secs(1)).await, "no joint states while unconfigured");
+
+    assert!(transition(&client, "configure").await);
+    assert!(!publishes(&js, Duration::from_secs(1)).await, "no joint states while inactive");
+    assert!(transition(&client, "activate").await);
+    assert!(publishes(&js, Duration::from_secs(10)).await, "joint states once active");
+    let catalog = remote_tools::discover_until(&node, Duration::from_secs(20), |c| {
+        c.iter().any(|c| c.node == "/sim_node" && !c.tools.is_empty())
+    })
+    .await
+    .unwrap();
+    assert!(catalog.iter().any(|c| c.node == "/sim_node" && !c.tools.is_empty()), "tools served while active");
+
+    assert!(transition(&client, "deactivate").await);
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert!(!publishes(&js, Duration::from_secs(1)).await, "silent again after deactivate");
+    assert!(!transition(&client, "deactivate").await, "deactivate from inactive is refused");
+}

@@ -17,11 +17,17 @@
 use std::process::ExitCode;
 use std::sync::Arc;
 
-use gap_connector_sim::ros::{DriverConfig, DriverError, run_driver};
+use std::sync::Mutex;
+use std::sync::atomic::Ordering;
+
+use gap_connector_sim::ros::{DriverConfig, DriverError, DriverStats, run_driver};
 use gap_connector_sim::{SimConnector, SimSpec};
-use gap_core::ToolRegistry;
+use gap_core::{CancellationToken, ToolRegistry};
+use gap_ros::diagnostics::{Diagnostics, DiagnosticsOptions, Status};
+use gap_ros::lifecycle::{CallbackReturn, Lifecycle, LifecycleGate};
 use gap_ros::node::{GapNode, domain_id_from_env};
-use gap_ros::tool_server::{serve_registry, service_mapping_from_env};
+use gap_ros::tool_server::{ToolServer, serve_registry, service_mapping_from_env};
+use ros2_client::service::ServiceMapping;
 
 const NODE_NAME: &str = "sim_node";
 const USAGE: &str = "usage: sim_node [--sim FAMILY/TASK[:SEED]] [--ros-args -r __ns:=/x -r __node:=name -r from:=to -p name:=value --params-file f.yaml]";
@@ -84,32 +90,154 @@ async fn run() -> Result<(), Failure> {
     let connector = SimConnector::start(spec).map_err(DriverError::from)?;
 
     let domain = domain_id_from_env().map_err(|e| Failure::Usage(e.into()))?;
-    let node = GapNode::with_parameters(NODE_NAME, "/", ros, domain, config.parameters()).map_err(DriverError::from)?;
+    let diagnostics_options = DiagnosticsOptions::new(connector.spec().to_string())
+        .with_parameters(&params)
+        .map_err(|e| Failure::Usage(DriverError::Args(e.to_string())))?;
+    let mut declared = config.parameters();
+    declared.extend(diagnostics_options.parameters());
+    let node = GapNode::with_parameters(NODE_NAME, "/", ros, domain, declared).map_err(DriverError::from)?;
 
     // The simulator's tools of the `serve_tools` namespaces as CallTool services, plus the
-    // catalog (none when `serve_tools` is empty).
-    let tools = match config.tool_filter() {
-        Some(filter) => {
-            let mut registry = ToolRegistry::new();
-            connector.register_tools(&mut registry).map_err(|e| Failure::Run(format!("registering the tools: {e}")))?;
-            let filter: Vec<&str> = filter.iter().map(String::as_str).collect();
-            Some(
-                serve_registry(&node, Arc::new(registry), &filter, config.service_mapping)
-                    .map_err(|e| Failure::Run(format!("serving the tools: {e}")))?,
-            )
-        }
-        None => None,
+    // catalog (none when `serve_tools` is empty); while active only, when managed.
+    let mut registry = ToolRegistry::new();
+    connector.register_tools(&mut registry).map_err(|e| Failure::Run(format!("registering the tools: {e}")))?;
+    let tools = Arc::new(Mutex::new(ToolServing {
+        node: node.clone(),
+        registry: Arc::new(registry),
+        filter: config.tool_filter(),
+        mapping: config.service_mapping,
+        server: None,
+    }));
+    let stats = Arc::new(DriverStats::default());
+    let shutdown = CancellationToken::new();
+    let (gate, _lifecycle) = if config.managed {
+        let handle = lifecycle(&tools, &shutdown)
+            .serve(&node, config.service_mapping)
+            .map_err(|e| Failure::Run(format!("lifecycle services: {e}")))?;
+        (handle.gate(), Some(handle))
+    } else {
+        lock(&tools).serve().map_err(Failure::Run)?;
+        (LifecycleGate::always_active(), None)
     };
+    let diagnostics =
+        Diagnostics::start(&node, diagnostics_options).map_err(|e| Failure::Run(format!("/diagnostics: {e}")))?;
+    add_driver_status(&diagnostics, &stats, &gate, &tools);
 
     let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
         .map_err(|e| Failure::Run(format!("installing the SIGTERM handler: {e}")))?;
     let result = tokio::select! {
-        r = run_driver(&connector, &node, config) => r.map_err(Failure::from),
+        r = run_driver(&connector, &node, config, gate, stats) => r.map_err(Failure::from),
         _ = tokio::signal::ctrl_c() => Ok(()),
         _ = term.recv() => Ok(()),
+        () = shutdown.cancelled() => Ok(()),
     };
-    drop(tools);
+    lock(&tools).withdraw();
     result
+}
+
+/// The tools `sim_node` serves, and whether it serves them now.
+struct ToolServing {
+    node: GapNode,
+    registry: Arc<ToolRegistry>,
+    filter: Option<Vec<String>>,
+    mapping: ServiceMapping,
+    server: Option<ToolServer>,
+}
+
+impl ToolServing {
+    fn serve(&mut self) -> Result<(), String> {
+        let Some(filter) = &self.filter else { return Ok(()) };
+        if self.server.is_none() {
+            let filter: Vec<&str> = filter.iter().map(String::as_str).collect();
+            let server = serve_registry(&self.node, self.registry.clone(), &filter, self.mapping)
+                .map_err(|e| format!("serving the tools: {e}"))?;
+            self.server = Some(server);
+        }
+        Ok(())
+    }
+
+    fn withdraw(&mut self) {
+        if let Some(mut server) = self.server.take()
+            && let Err(e) = server.withdraw()
+        {
+            tracing::warn!("withdrawing the tools: {e}");
+        }
+    }
+}
+
+fn lock(tools: &Mutex<ToolServing>) -> std::sync::MutexGuard<'_, ToolServing> {
+    tools.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// The managed node's callbacks: tools while active; shutdown ends the process.
+fn lifecycle(tools: &Arc<Mutex<ToolServing>>, shutdown: &CancellationToken) -> Lifecycle {
+    let on_activate = tools.clone();
+    let on_deactivate = tools.clone();
+    let on_cleanup = tools.clone();
+    let on_shutdown = (tools.clone(), shutdown.clone());
+    Lifecycle::new()
+        .on_activate(move |_| {
+            let result = lock(&on_activate).serve();
+            async move {
+                match result {
+                    Ok(()) => CallbackReturn::Success,
+                    Err(e) => {
+                        tracing::error!("activate: {e}");
+                        CallbackReturn::Failure
+                    }
+                }
+            }
+        })
+        .on_deactivate(move |_| {
+            lock(&on_deactivate).withdraw();
+            async { CallbackReturn::Success }
+        })
+        .on_cleanup(move |_| {
+            lock(&on_cleanup).withdraw();
+            async { CallbackReturn::Success }
+        })
+        .on_shutdown(move |_| {
+            lock(&on_shutdown.0).withdraw();
+            let done = on_shutdown.1.clone();
+            async move {
+                // Let the transition be answered before the process goes.
+                tokio::spawn(async move {
+                    tokio::time::sleep(std::time::Duration::from_millis(500)).await;
+                    done.cancel();
+                });
+                CallbackReturn::Success
+            }
+        })
+}
+
+/// `sim_node: driver` on `/diagnostics`: rates achieved since the last report, sim time, state.
+fn add_driver_status(
+    diagnostics: &Diagnostics,
+    stats: &Arc<DriverStats>,
+    gate: &LifecycleGate,
+    tools: &Arc<Mutex<ToolServing>>,
+) {
+    let (stats, gate, tools) = (stats.clone(), gate.clone(), tools.clone());
+    let last = Mutex::new((std::time::Instant::now(), 0u64, 0u64));
+    diagnostics.add("driver", move || {
+        let (js, imgs) = (stats.joint_states.load(Ordering::Relaxed), stats.image_sets.load(Ordering::Relaxed));
+        let mut last = last.lock().unwrap_or_else(|p| p.into_inner());
+        let dt = last.0.elapsed().as_secs_f64().max(1e-3);
+        let (js_hz, img_hz) = ((js - last.1) as f64 / dt, (imgs - last.2) as f64 / dt);
+        *last = (std::time::Instant::now(), js, imgs);
+        let state = gate.state();
+        let status = if gate.is_active() && js_hz == 0.0 {
+            Status::warn("active but no joint states published")
+        } else {
+            Status::ok(format!("{state}"))
+        };
+        status
+            .with("state", state)
+            .with("joint_states rate (Hz)", format!("{js_hz:.1}"))
+            .with("camera frame sets rate (Hz)", format!("{img_hz:.1}"))
+            .with("sim time (s)", format!("{:.3}", stats.sim_time_us.load(Ordering::Relaxed) as f64 / 1e6))
+            .with("tools served", lock(&tools).server.is_some())
+    });
 }
 
 fn main() -> ExitCode {

@@ -1,7 +1,8 @@
 //! The DDS side of the driver: publishers, the two action servers and the tick loop that steps
 //! the simulator in real time.
 
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::Duration as StdDuration;
 
 use futures::StreamExt;
@@ -17,6 +18,7 @@ use gap_msgs::sensor_msgs::{CameraInfo, Image, JointState, distortion_models, im
 use gap_msgs::std_msgs::Header;
 use gap_msgs::tf2_msgs::TFMessage;
 use gap_msgs::trajectory_msgs::JointTrajectoryPoint;
+use gap_ros::lifecycle::LifecycleGate;
 use gap_ros::node::{GapNode, Wire, qos};
 use nalgebra::Isometry3;
 use ros2_client::action::{ExecutingGoalHandle, GoalEndStatus, GoalId};
@@ -220,7 +222,26 @@ struct ActiveGrip {
 /// servers described in [the module docs](super), then steps the simulator in real time. The
 /// caller creates the node (with [`DriverConfig::parameters`] declared); names are resolved
 /// and remapped by the node's command line.
-pub async fn run_driver(connector: &SimConnector, node: &GapNode, config: DriverConfig) -> Result<(), DriverError> {
+/// What the driver has done so far, for `/diagnostics`.
+#[derive(Debug, Default)]
+pub struct DriverStats {
+    /// `/joint_states` messages published.
+    pub joint_states: AtomicU64,
+    /// Camera frame sets (every camera once) published.
+    pub image_sets: AtomicU64,
+    /// Sim time in microseconds.
+    pub sim_time_us: AtomicU64,
+}
+
+/// Runs the driver until an error; publishes and accepts goals only while `gate` is active
+/// (the physics keeps stepping, as a robot keeps standing there).
+pub async fn run_driver(
+    connector: &SimConnector,
+    node: &GapNode,
+    config: DriverConfig,
+    gate: LifecycleGate,
+    stats: Arc<DriverStats>,
+) -> Result<(), DriverError> {
     let sim = connector.handle().clone();
 
     let js_pub = node.publisher::<JointState>("joint_states", qos::sensor_data())?;
@@ -285,6 +306,8 @@ pub async fn run_driver(connector: &SimConnector, node: &GapNode, config: Driver
     );
 
     let ticker = tick_loop(TickCtx {
+        gate: &gate,
+        stats: &stats,
         sim: &sim,
         config: &config,
         tree: &tree,
@@ -298,10 +321,10 @@ pub async fn run_driver(connector: &SimConnector, node: &GapNode, config: Driver
         fin_tx,
         img_tx,
     });
-    let fjt_goals = fjt_goal_loop(&fjt, &joint_names, &command, &config, cmd_tx.clone());
-    let grip_goals = grip_goal_loop(&grip, &config, cmd_tx);
+    let fjt_goals = fjt_goal_loop(&fjt, &joint_names, &command, &config, &gate, cmd_tx.clone());
+    let grip_goals = grip_goal_loop(&grip, &config, &gate, cmd_tx);
     let results = result_loop(&fjt, &grip, fin_rx);
-    let images = image_loop(&cams, img_rx);
+    let images = image_loop(&cams, img_rx, &stats);
     tokio::select! {
         r = ticker => r,
         r = fjt_goals => r,
@@ -312,6 +335,8 @@ pub async fn run_driver(connector: &SimConnector, node: &GapNode, config: Driver
 }
 
 struct TickCtx<'a> {
+    gate: &'a LifecycleGate,
+    stats: &'a DriverStats,
     sim: &'a SimHandle,
     config: &'a DriverConfig,
     tree: &'a FrameTree,
@@ -412,7 +437,8 @@ async fn tick_loop(mut cx: TickCtx<'_>) -> Result<(), DriverError> {
         }
         let t_end = now + tick_dt;
         let desired = active.as_ref().map(|(_, r)| r.sample(t_end));
-        let render = if t_end + 1e-9 >= next_cam && !cfg.cameras.is_empty() {
+        let live = cx.gate.is_active();
+        let render = if live && t_end + 1e-9 >= next_cam && !cfg.cameras.is_empty() {
             next_cam = if next_cam.is_finite() && t_end - next_cam < cam_period {
                 next_cam + cam_period
             } else {
@@ -433,7 +459,8 @@ async fn tick_loop(mut cx: TickCtx<'_>) -> Result<(), DriverError> {
         now = out.time;
         *cx.command.lock().unwrap_or_else(|p| p.into_inner()) = out.arm_command;
         let stamp = Time::from_secs_f64(now);
-        if let Some(clock) = cx.clock_pub {
+        cx.stats.sim_time_us.store((now * 1e6) as u64, Ordering::Relaxed);
+        if let Some(clock) = cx.clock_pub.filter(|_| live) {
             let _ = clock.publish(Clock { clock: stamp });
         }
         if !out.frames.is_empty() && cx.img_tx.try_send((stamp, out.frames)).is_err() {
@@ -442,8 +469,9 @@ async fn tick_loop(mut cx: TickCtx<'_>) -> Result<(), DriverError> {
                 tracing::warn!("image publishing is behind; {dropped_frames} camera frame set(s) dropped so far");
             }
         }
-        let publish_js = now + 1e-9 >= next_js;
+        let publish_js = live && now + 1e-9 >= next_js;
         if publish_js {
+            cx.stats.joint_states.fetch_add(1, Ordering::Relaxed);
             next_js =
                 if next_js.is_finite() && now - next_js < js_period { next_js + js_period } else { now + js_period };
             let js = JointState {
@@ -556,6 +584,7 @@ async fn fjt_goal_loop(
     joint_names: &[String],
     command: &Mutex<ArmJoints>,
     cfg: &DriverConfig,
+    gate: &LifecycleGate,
     tx: mpsc::Sender<Cmd>,
 ) -> Result<(), DriverError> {
     let defaults = Tolerances { goal: cfg.goal_tolerance, goal_time: cfg.goal_time_tolerance };
@@ -567,6 +596,11 @@ async fn fjt_goal_loop(
                     Err(e) => { tracing::warn!("follow_joint_trajectory: bad goal request: {e:?}"); continue; }
                 };
                 let Some(Wire(goal)) = server.get_new_goal(new.clone()) else { continue };
+                if !gate.is_active() {
+                    tracing::warn!("follow_joint_trajectory: rejected a goal: the node is {}", gate.state());
+                    let _ = server.reject_goal(new).await;
+                    continue;
+                }
                 let hold = *command.lock().unwrap_or_else(|p| p.into_inner());
                 match trajectory::plan(&goal, joint_names, &hold, cfg.allow_partial_joints_goal, defaults) {
                     Err(why) => {
@@ -593,7 +627,12 @@ async fn fjt_goal_loop(
     }
 }
 
-async fn grip_goal_loop(server: &GripServer, cfg: &DriverConfig, tx: mpsc::Sender<Cmd>) -> Result<(), DriverError> {
+async fn grip_goal_loop(
+    server: &GripServer,
+    cfg: &DriverConfig,
+    gate: &LifecycleGate,
+    tx: mpsc::Sender<Cmd>,
+) -> Result<(), DriverError> {
     let scale = match cfg.gripper_position {
         GripperPosition::HalfWidth => 1.0,
         GripperPosition::Width => 0.5,
@@ -606,6 +645,11 @@ async fn grip_goal_loop(server: &GripServer, cfg: &DriverConfig, tx: mpsc::Sende
                     Err(e) => { tracing::warn!("gripper_cmd: bad goal request: {e:?}"); continue; }
                 };
                 let Some(Wire(goal)) = server.get_new_goal(new.clone()) else { continue };
+                if !gate.is_active() {
+                    tracing::warn!("gripper_cmd: rejected a goal: the node is {}", gate.state());
+                    let _ = server.reject_goal(new).await;
+                    continue;
+                }
                 let p = goal.command.position;
                 if !p.is_finite() {
                     tracing::warn!("gripper_cmd: rejected goal with position {p}");
@@ -656,8 +700,9 @@ async fn result_loop(fjt: &FjtServer, grip: &GripServer, mut rx: mpsc::Receiver<
 }
 
 /// Encodes and publishes camera frames, off the tick loop.
-async fn image_loop(cams: &[CameraPubs], mut rx: mpsc::Receiver<(Time, Vec<CameraFrame>)>) {
+async fn image_loop(cams: &[CameraPubs], mut rx: mpsc::Receiver<(Time, Vec<CameraFrame>)>, stats: &DriverStats) {
     while let Some((stamp, frames)) = rx.recv().await {
+        stats.image_sets.fetch_add(1, Ordering::Relaxed);
         for f in &frames {
             let Some(p) = cams.iter().find(|c| c.name == f.name) else { continue };
             if let Err(e) = p.info.async_publish(camera_info(f, stamp)).await {

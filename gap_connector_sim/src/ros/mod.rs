@@ -50,7 +50,7 @@ pub mod trajectory;
 
 mod driver;
 
-pub use driver::run_driver;
+pub use driver::{DriverStats, run_driver};
 
 use gap_ros::args::ArgsError;
 use gap_ros::node::NodeError;
@@ -136,6 +136,9 @@ pub struct DriverConfig {
     /// [`TOOL_NAMESPACES`]; `[]` serves none). As the driver of `gap_connector_real`, which
     /// serves its own `robot.*`, run it with `[sim, perception]` so no tool name is served twice.
     pub serve_tools: Vec<String>,
+    /// `managed`: start as an unconfigured lifecycle node; sensors, controllers and tools only
+    /// while active (`gap_ros::lifecycle`). Default false: active from the start.
+    pub managed: bool,
 }
 
 /// The tool namespaces `sim_node` can serve.
@@ -169,6 +172,7 @@ impl Default for DriverConfig {
             allow_partial_joints_goal: false,
             service_mapping: ServiceMapping::Enhanced,
             serve_tools: TOOL_NAMESPACES.iter().map(|s| s.to_string()).collect(),
+            managed: false,
         }
     }
 }
@@ -296,6 +300,9 @@ impl DriverConfig {
             "use_sim_time" => {
                 param_bool(name, value)?;
             }
+            "managed" => self.managed = param_bool(name, value)?,
+            // gap_ros::diagnostics reads its own (`diagnostic_updater.period`, ...).
+            n if n.starts_with("diagnostic_updater.") => {}
             other => return Err(DriverError::Param { name: other.into(), detail: "unknown parameter".into() }),
         }
         Ok(())
@@ -342,6 +349,7 @@ impl DriverConfig {
                 ),
             ),
             ("serve_tools", P::StringArray(self.serve_tools.clone())),
+            ("managed", P::Boolean(self.managed)),
         ]
         .into_iter()
         .map(|(n, v): (&str, ParameterValue)| (n.to_string(), v))
