@@ -1,5 +1,6 @@
 //! `sim_node` as a separate process, seen from another ROS 2 participant (ros2-client here, the
-//! Python `cyclonedds` package in `python_cyclonedds_peer_reads_joint_states_and_images`).
+//! Python `cyclonedds` package in `python_cyclonedds_peer_reads_joint_states_and_images` and
+//! `python_cyclonedds_peer_calls_tools_with_the_rmw_cyclonedds_mapping`).
 //!
 //! Each test runs its own `sim_node` on its own `ROS_DOMAIN_ID`, so tests do not hear each other.
 
@@ -38,8 +39,14 @@ struct SimNode(Child);
 
 impl SimNode {
     fn start(domain: u16, extra: &[&str]) -> SimNode {
+        Self::start_with_env(domain, extra, &[])
+    }
+
+    /// [`SimNode::start`] with extra environment variables (e.g. `RMW_IMPLEMENTATION`).
+    fn start_with_env(domain: u16, extra: &[&str], env: &[(&str, &str)]) -> SimNode {
         let child = Command::new(env!("CARGO_BIN_EXE_sim_node"))
             .args(extra)
+            .envs(env.iter().copied())
             .env("ROS_DOMAIN_ID", domain.to_string())
             .stdout(Stdio::null())
             .stderr(Stdio::inherit())
@@ -351,16 +358,9 @@ fn sim_node_rejects_bad_command_lines() {
 /// (`scripts/setup_python.sh`).
 #[test]
 fn python_cyclonedds_peer_reads_joint_states_and_images() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let python = root.join(".deps/venv/bin/python");
-    assert!(python.exists(), "{} missing: run scripts/setup_python.sh", python.display());
     let domain = fresh_domain();
     let _sim = SimNode::start(domain, &[]);
-    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/cyclonedds_peer.py");
-    let out = Command::new(&python).arg(&script).arg(domain.to_string()).arg("60").output().expect("run python");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "peer failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
-    let lines: Vec<serde_json::Value> = stdout.lines().map(|l| serde_json::from_str(l).expect("JSON line")).collect();
+    let lines = run_python_peer("cyclonedds_peer.py", domain, 60);
     let js = lines.iter().find(|v| v["topic"] == "joint_states").expect("joint_states line");
     assert_eq!(js["names"].as_array().map(Vec::len), Some(9), "{js}");
     assert_eq!(js["names"][0], "panda_joint1");
@@ -370,4 +370,69 @@ fn python_cyclonedds_peer_reads_joint_states_and_images() {
     assert_eq!(img["encoding"], "rgb8");
     assert_eq!(img["len"], 150_528);
     assert_eq!(img["frame_id"], "agentview_optical_frame");
+}
+
+/// Runs a Python script of `tests/` with `<repo>/.deps/venv` against `domain`; its stdout as
+/// JSON lines.
+fn run_python_peer(script: &str, domain: u16, seconds: u32) -> Vec<serde_json::Value> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let python = root.join(".deps/venv/bin/python");
+    assert!(python.exists(), "{} missing: run scripts/setup_python.sh", python.display());
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests").join(script);
+    let out = Command::new(&python)
+        .arg(&script)
+        .arg(domain.to_string())
+        .arg(seconds.to_string())
+        .output()
+        .expect("run python");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "peer failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    stdout.lines().map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}"))).collect()
+}
+
+/// Eclipse Cyclone DDS (PyPI `cyclonedds`) as a ROS 2 client on rmw_cyclonedds_cpp would be:
+/// it reads the latched `/gap/tool_catalog` and calls `CallTool` services on
+/// `rq/gap/tool/…Request` / `rr/gap/tool/…Reply` with rmw_cyclonedds's 16-byte request header
+/// in the payload (`sim_node` runs with `RMW_IMPLEMENTATION=rmw_cyclonedds_cpp`, so it serves
+/// with `ServiceMapping::Cyclone`). The observation reply (~1.1 MB of msgpack) is a fragmented
+/// reliable sample with inline QoS, which the rustdds patch made readable to other DDS
+/// implementations.
+#[test]
+fn python_cyclonedds_peer_calls_tools_with_the_rmw_cyclonedds_mapping() {
+    let domain = fresh_domain();
+    let _sim = SimNode::start_with_env(domain, &[], &[("RMW_IMPLEMENTATION", "rmw_cyclonedds_cpp")]);
+    let lines = run_python_peer("cyclonedds_tools.py", domain, 90);
+    let line = |key: &str, value: &str| {
+        lines.iter().find(|v| v[key] == value).unwrap_or_else(|| panic!("no {key}={value} line in {lines:?}"))
+    };
+
+    let catalog = line("topic", "gap/tool_catalog");
+    assert_eq!(catalog["node"], "/sim_node", "{catalog}");
+    assert_eq!(catalog["services"]["robot.get_ee_pose"], "/gap/tool/robot/get_ee_pose");
+    assert_eq!(catalog["services"]["robot.get_observation"], "/gap/tool/robot/get_observation");
+
+    let ee = line("tool", "robot.get_ee_pose");
+    assert_eq!((&ee["replied"], &ee["ok"]), (&serde_json::json!(true), &serde_json::json!(true)), "{ee}");
+    let pose = Se3Pose::from_value(&Value::from(&ee["pose"])).unwrap_or_else(|| panic!("not a pose: {ee}"));
+    let p = pose.position;
+    assert!(p.x > 0.1 && p.x < 1.0 && p.z > 0.0 && p.z < 1.5, "hand at {p:?}");
+    let q = pose.rotation;
+    assert!(((q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z) - 1.0).abs() < 1e-6, "unit quaternion {q:?}");
+
+    let obs = line("tool", "robot.get_observation");
+    assert_eq!((&obs["replied"], &obs["ok"]), (&serde_json::json!(true), &serde_json::json!(true)), "{obs}");
+    // Far more than one UDP datagram (64 KiB), so it arrived in fragments.
+    assert!(obs["result_msgpack_len"].as_u64().is_some_and(|n| n > 1_000_000), "{obs}");
+    assert_eq!(obs["arms"], 1, "{obs}");
+    let cameras = obs["cameras"].as_array().expect("cameras");
+    let names: Vec<&str> = cameras.iter().filter_map(|c| c["name"].as_str()).collect();
+    assert_eq!(names, ["agentview", "robot0_eye_in_hand"], "{obs}");
+    for c in cameras {
+        assert_eq!(c["rgb"]["shape"], serde_json::json!([224, 224, 3]), "{c}");
+        assert_eq!((c["rgb"]["dtype"].as_str(), c["rgb"]["bytes"].as_u64()), (Some("|u1"), Some(150_528)), "{c}");
+        assert_eq!(c["depth"]["shape"], serde_json::json!([224, 224]), "{c}");
+        assert_eq!((c["depth"]["dtype"].as_str(), c["depth"]["bytes"].as_u64()), (Some("<f4"), Some(200_704)), "{c}");
+        assert_eq!(c["segmentation"]["bytes"], 200_704, "{c}");
+        assert_eq!(c["rgb"]["ndarray"], true, "{c}");
+    }
 }

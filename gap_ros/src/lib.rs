@@ -5,9 +5,10 @@
 //! - [`args`]: `--ros-args` parsing (remaps, `__ns`, `__node`, `-p`, `--params-file`,
 //!   `--log-level`) and ROS 2 name resolution — pure functions;
 //! - [`node`]: [`node::GapNode`] (ros2-client `Context` + `Node`, spinner on tokio,
-//!   `ROS_DOMAIN_ID`), the QoS profiles in [`node::qos`] (sensor data, reliable, latched, tf,
-//!   clock, services, actions), entity helpers with remapped names (publishers, subscriptions,
-//!   service servers/clients, action servers/clients), [`node::Wire`];
+//!   `ROS_DOMAIN_ID`), the QoS profiles in [`node::qos`] (sensor data and its deeper
+//!   publisher variant, reliable, latched, tf, clock, services, actions), entity helpers with
+//!   remapped names (publishers, subscriptions, service servers/clients, action
+//!   servers/clients), [`node::Wire`];
 //! - [`codec`]: how values and errors travel in `CallTool` (JSON for small parts, msgpack for
 //!   n-d arrays, bytes and lists of ≥ 100 elements);
 //! - [`tool_server`]: [`tool_server::serve_registry`] — one `CallTool` service per tool at
@@ -18,7 +19,8 @@
 //!
 //! Stack: `ros2-client` 0.12.1 on `rustdds` 0.15.1 (pure Rust DDS, no ROS install). Service
 //! mapping defaults to `Enhanced` (Fast DDS, the Jazzy default); `RMW_IMPLEMENTATION=
-//! rmw_cyclonedds_cpp` selects `Cyclone` ([`tool_server::service_mapping_for`]).
+//! rmw_cyclonedds_cpp` selects `Cyclone` ([`tool_server::service_mapping_for`]). `docs/ros.md` has
+//! the DDS names, the mappings and interoperability with other DDS implementations.
 
 pub mod args;
 pub mod codec;

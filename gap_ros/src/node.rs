@@ -57,6 +57,22 @@ pub mod qos {
             .history(History::KeepLast { depth: 5 })
     }
 
+    /// [`sensor_data`] for a publisher of `rate_hz` samples per second that may fall
+    /// `backlog_secs` behind: keep last `max(5, rate_hz × backlog_secs)` (rounded).
+    ///
+    /// rustdds sends from its own event-loop thread. A sample written while that thread is not
+    /// running (a busy machine) waits in the writer's history, and keep last 5 evicts unsent
+    /// samples after a stall of 5 periods: 5 ms at 1 kHz. On a loaded 2-core machine the
+    /// `topics` bench of gap_connector_sim lost up to 20 % of a 1 kHz stream that way, and none with
+    /// 100 ms of history. A publisher that writes in bursts (several samples at once) needs the
+    /// burst to fit too. History depth is not part of QoS matching, so subscribers see no
+    /// difference; the cost is memory for `depth` samples.
+    pub fn sensor_data_publisher(rate_hz: f64, backlog_secs: f64) -> QosProfile {
+        let wanted = (rate_hz * backlog_secs).round();
+        let depth = if wanted.is_finite() { wanted.clamp(5.0, 100_000.0) as usize } else { 5 };
+        sensor_data().history(History::KeepLast { depth })
+    }
+
     /// The ROS 2 default: reliable, keep last 10, volatile.
     pub fn reliable() -> QosProfile {
         QosProfile::subscription_default()
@@ -387,6 +403,11 @@ mod tests {
     fn profiles() {
         assert_eq!(qos::sensor_data().reliability, Reliability::BestEffort);
         assert_eq!(qos::sensor_data().history, History::KeepLast { depth: 5 });
+        assert_eq!(qos::sensor_data_publisher(30.0, 0.1).history, History::KeepLast { depth: 5 });
+        assert_eq!(qos::sensor_data_publisher(1000.0, 0.1).history, History::KeepLast { depth: 100 });
+        assert_eq!(qos::sensor_data_publisher(50.0, 1.1).history, History::KeepLast { depth: 55 });
+        assert_eq!(qos::sensor_data_publisher(f64::NAN, 0.1).history, History::KeepLast { depth: 5 });
+        assert_eq!(qos::sensor_data_publisher(1000.0, 0.1).reliability, Reliability::BestEffort);
         assert_eq!(qos::latched().durability, Durability::TransientLocal);
         assert_eq!(qos::latched().history, History::KeepLast { depth: 1 });
         assert!(matches!(qos::services().reliability, Reliability::Reliable { .. }));

@@ -73,21 +73,48 @@ struct TickIn {
     physics_steps: usize,
     render: Vec<String>,
     depth: bool,
+    /// Sim time of the next joint state sample (`-inf`: the first step) and the period after it.
+    next_js: f64,
+    js_period: f64,
 }
 
-struct TickOut {
+/// A joint state read on the simulator thread at sim time `time`.
+struct JsSample {
     time: f64,
-    names: Vec<String>,
     positions: Vec<f64>,
     velocities: Vec<f64>,
     efforts: Vec<f64>,
+}
+
+struct TickOut {
+    names: Vec<String>,
+    /// The state at the end of the tick.
+    now: JsSample,
+    /// The joint states due during this tick, oldest first.
+    js: Vec<JsSample>,
+    next_js: f64,
     arm_command: ArmJoints,
     grip_effort: f64,
     frames: Vec<CameraFrame>,
 }
 
-/// One tick on the simulator thread: ramp the servo targets over the physics steps, step, read
-/// the joint state and, when asked, render.
+fn read_js(sim: &crate::sim::Sim) -> JsSample {
+    let js = sim.joint_state();
+    let qfrc = sim.data.qfrc_actuator();
+    let mut efforts: Vec<f64> = sim.ids.arm_dof.iter().map(|&d| qfrc[d]).collect();
+    efforts.extend(sim.ids.finger_dof.iter().map(|&d| qfrc[d]));
+    JsSample { time: sim.time_s(), positions: js.positions, velocities: js.velocities, efforts }
+}
+
+/// The sample time after `due` for a sample taken at `t`: one period on, or (when more than a
+/// period behind) one period from `t`.
+fn next_sample(due: f64, t: f64, period: f64) -> f64 {
+    if due.is_finite() && t - due < period { due + period } else { t + period }
+}
+
+/// One tick on the simulator thread: ramp the servo targets over the physics steps, step
+/// (reading a joint state at every sample time that falls in the tick, so a long tick after a
+/// slow render still yields every sample), read the state and, when asked, render.
 fn tick(st: &mut SimState, input: TickIn) -> TickOut {
     let sim = &mut st.sim;
     let from = sim.arm_target;
@@ -96,18 +123,23 @@ fn tick(st: &mut SimState, input: TickIn) -> TickOut {
         sim.grip_target = g.clamp(0.0, FINGER_MAX_M);
     }
     let n = input.physics_steps.max(1);
+    let mut next_js = input.next_js;
+    let mut js = Vec::new();
     for s in 0..n {
         let a = (s + 1) as f64 / n as f64;
         let q: ArmJoints = std::array::from_fn(|k| from[k] + a * (to[k] - from[k]));
         let grip = sim.grip_target;
         sim.apply_ctrl(&q, grip);
         sim.physics_step();
+        let t = sim.time_s();
+        if t + 1e-9 >= next_js {
+            js.push(read_js(sim));
+            next_js = next_sample(next_js, t, input.js_period);
+        }
     }
     sim.arm_target = to;
-    let js = sim.joint_state();
-    let qfrc = sim.data.qfrc_actuator();
-    let mut efforts: Vec<f64> = sim.ids.arm_dof.iter().map(|&d| qfrc[d]).collect();
-    efforts.extend(sim.ids.finger_dof.iter().map(|&d| qfrc[d]));
+    let names = sim.joint_state().names;
+    let now = read_js(sim);
     let grip_effort = sim.data.actuator_force().get(sim.ids.grip_act).copied().unwrap_or(0.0);
     let mut frames = Vec::new();
     for cam in &input.render {
@@ -117,16 +149,7 @@ fn tick(st: &mut SimState, input: TickIn) -> TickOut {
             Err(e) => tracing::warn!("rendering {cam} failed: {e}"),
         }
     }
-    TickOut {
-        time: sim.time_s(),
-        names: js.names,
-        positions: js.positions,
-        velocities: js.velocities,
-        efforts,
-        arm_command: to,
-        grip_effort,
-        frames,
-    }
+    TickOut { names, now, js, next_js, arm_command: to, grip_effort, frames }
 }
 
 /// Static camera mounts: (camera, parent frame, parent → optical).
@@ -223,17 +246,21 @@ struct ActiveGrip {
 pub async fn run_driver(connector: &SimConnector, node: &GapNode, config: DriverConfig) -> Result<(), DriverError> {
     let sim = connector.handle().clone();
 
-    let js_pub = node.publisher::<JointState>("joint_states", qos::sensor_data())?;
+    // A tick after a stall publishes every joint state of the time it makes up, at once.
+    let js_qos = qos::sensor_data_publisher(config.joint_state_rate, MAX_CATCH_UP_S + 0.1);
+    let js_pub = node.publisher::<JointState>("joint_states", js_qos)?;
     let tf_pub = node.publisher::<TFMessage>("/tf", qos::tf())?;
     let tf_static_pub = node.publisher::<TFMessage>("/tf_static", qos::latched())?;
     let clock_pub = if config.publish_clock { Some(node.publisher::<Clock>("/clock", qos::clock())?) } else { None };
+    let image_qos = qos::sensor_data_publisher(config.camera_rate, IMAGE_BACKLOG_S);
     let mut cams = Vec::new();
     for c in &config.cameras {
         cams.push(CameraPubs {
             name: c.clone(),
-            rgb: node.publisher::<Image>(&format!("{c}/image_raw"), qos::sensor_data())?,
+            rgb: node.publisher::<Image>(&format!("{c}/image_raw"), image_qos.clone())?,
             depth: if config.publish_depth {
-                Some(node.publisher::<Image>(&format!("{c}/depth/image_raw"), qos::sensor_data())?)
+                let qos = image_qos.clone();
+                Some(node.publisher::<Image>(&format!("{c}/depth/image_raw"), qos)?)
             } else {
                 None
             },
@@ -326,6 +353,42 @@ struct TickCtx<'a> {
     img_tx: mpsc::Sender<(Time, Vec<CameraFrame>)>,
 }
 
+/// The most sim time one tick makes up; further behind, sim time skips ahead instead.
+const MAX_CATCH_UP_S: f64 = 1.0;
+/// How far image publishing may fall behind before frames are dropped from the writer's history.
+const IMAGE_BACKLOG_S: f64 = 0.25;
+
+/// Paces sim time by the wall clock (times the real-time factor).
+struct PacedClock {
+    /// Sim time at `wall0`.
+    sim0: f64,
+    wall0: std::time::Instant,
+    /// Sim time a tick runs ahead of the clock.
+    lead: f64,
+    real_time_factor: f64,
+}
+
+impl PacedClock {
+    fn new(now: f64, lead: f64, real_time_factor: f64) -> Self {
+        PacedClock { sim0: now, wall0: std::time::Instant::now(), lead, real_time_factor }
+    }
+
+    /// Physics steps of `timestep` that bring sim time `now` to where the clock is one tick
+    /// from now, and whether sim time had to skip ahead (more than [`MAX_CATCH_UP_S`] behind).
+    /// Sim time ahead of the clock (a tool stepped the simulator faster than real time) is
+    /// taken as the new start, as is sim time too far behind: the backlog is dropped.
+    fn steps_due(&mut self, now: f64, timestep: f64) -> (usize, bool) {
+        let target = self.sim0 + self.wall0.elapsed().as_secs_f64() * self.real_time_factor + self.lead;
+        let behind = target - now;
+        let too_far = behind > MAX_CATCH_UP_S + self.lead;
+        if too_far || behind < 0.0 {
+            *self = PacedClock::new(now, self.lead, self.real_time_factor);
+            return (((self.lead / timestep).round() as usize).max(1), too_far);
+        }
+        ((behind / timestep).round() as usize, false)
+    }
+}
+
 fn arm_of(v: &[f64]) -> ArmJoints {
     std::array::from_fn(|k| v.get(k).copied().unwrap_or(0.0))
 }
@@ -343,6 +406,10 @@ async fn tick_loop(mut cx: TickCtx<'_>) -> Result<(), DriverError> {
     let mut next_js = f64::NEG_INFINITY;
     let mut next_cam = f64::NEG_INFINITY;
     let mut now = cx.sim.run(|st| st.sim.time_s()).await?;
+    // Sim time follows the wall clock: a tick steps up to where the clock will be at the next
+    // tick, so a tick delayed by a slow render (or a busy machine) is made up by the next one.
+    let mut clock = PacedClock::new(now, tick_dt, cfg.real_time_factor);
+    let mut behind_resets = 0u64;
     let mut active: Option<(FjtHandle, Running)> = None;
     let mut gripper: Option<ActiveGrip> = None;
     let mut grip_cmd: Option<f64> = None;
@@ -410,7 +477,19 @@ async fn tick_loop(mut cx: TickCtx<'_>) -> Result<(), DriverError> {
                 }
             }
         }
-        let t_end = now + tick_dt;
+        let (physics_steps, reset) = clock.steps_due(now, timestep);
+        if reset {
+            behind_resets += 1;
+            if behind_resets.is_power_of_two() {
+                tracing::warn!(
+                    "sim_node fell more than {MAX_CATCH_UP_S} s behind real time ({behind_resets} time(s) so far); sim time skips ahead"
+                );
+            }
+        }
+        if physics_steps == 0 {
+            continue;
+        }
+        let t_end = now + physics_steps as f64 * timestep;
         let desired = active.as_ref().map(|(_, r)| r.sample(t_end));
         let render = if t_end + 1e-9 >= next_cam && !cfg.cameras.is_empty() {
             next_cam = if next_cam.is_finite() && t_end - next_cam < cam_period {
@@ -425,12 +504,15 @@ async fn tick_loop(mut cx: TickCtx<'_>) -> Result<(), DriverError> {
         let input = TickIn {
             arm: desired.map(|d| d.0).or(hold),
             grip: grip_cmd.take(),
-            physics_steps: steps,
+            physics_steps,
             render,
             depth: cfg.publish_depth,
+            next_js,
+            js_period,
         };
         let out = cx.sim.run(move |st| tick(st, input)).await?;
-        now = out.time;
+        now = out.now.time;
+        next_js = out.next_js;
         *cx.command.lock().unwrap_or_else(|p| p.into_inner()) = out.arm_command;
         let stamp = Time::from_secs_f64(now);
         if let Some(clock) = cx.clock_pub {
@@ -442,26 +524,26 @@ async fn tick_loop(mut cx: TickCtx<'_>) -> Result<(), DriverError> {
                 tracing::warn!("image publishing is behind; {dropped_frames} camera frame set(s) dropped so far");
             }
         }
-        let publish_js = now + 1e-9 >= next_js;
-        if publish_js {
-            next_js =
-                if next_js.is_finite() && now - next_js < js_period { next_js + js_period } else { now + js_period };
+        let publish_js = !out.js.is_empty();
+        for sample in out.js {
+            let stamp = Time::from_secs_f64(sample.time);
+            let tf = TFMessage { transforms: cx.tree.joint_transforms(stamp, &out.names, &sample.positions) };
             let js = JointState {
                 header: Header::new(stamp, ""),
                 name: out.names.clone(),
-                position: out.positions.clone(),
-                velocity: out.velocities.clone(),
-                effort: out.efforts.clone(),
+                position: sample.positions,
+                velocity: sample.velocities,
+                effort: sample.efforts,
             };
             if let Err(e) = cx.js_pub.publish(js) {
                 tracing::warn!("publishing joint_states failed: {e:?}");
             }
-            let tf = TFMessage { transforms: cx.tree.joint_transforms(stamp, &out.names, &out.positions) };
             if let Err(e) = cx.tf_pub.publish(tf) {
                 tracing::warn!("publishing /tf failed: {e:?}");
             }
         }
-        let actual = arm_of(&out.positions);
+        let state = out.now;
+        let actual = arm_of(&state.positions);
         // The arm controller.
         if let Some((handle, run)) = &active {
             let (q_des, v_des) = desired.unwrap_or((out.arm_command, [0.0; ARM_DOF]));
@@ -479,7 +561,7 @@ async fn tick_loop(mut cx: TickCtx<'_>) -> Result<(), DriverError> {
                     },
                     actual: JointTrajectoryPoint {
                         positions: pick(&actual),
-                        velocities: pick(&out.velocities),
+                        velocities: pick(&state.velocities),
                         ..Default::default()
                     },
                     error: JointTrajectoryPoint { positions: pick(&err), ..Default::default() },
@@ -513,10 +595,14 @@ async fn tick_loop(mut cx: TickCtx<'_>) -> Result<(), DriverError> {
         // The gripper controller.
         if let Some(g) = &mut gripper {
             let n = ARM_DOF;
-            let pos =
-                (out.positions.get(n).copied().unwrap_or(0.0) + out.positions.get(n + 1).copied().unwrap_or(0.0)) / 2.0;
-            let vel =
-                out.velocities.get(n).map_or(0.0, |v| v.abs()).max(out.velocities.get(n + 1).map_or(0.0, |v| v.abs()));
+            let pos = (state.positions.get(n).copied().unwrap_or(0.0)
+                + state.positions.get(n + 1).copied().unwrap_or(0.0))
+                / 2.0;
+            let vel = state
+                .velocities
+                .get(n)
+                .map_or(0.0, |v| v.abs())
+                .max(state.velocities.get(n + 1).map_or(0.0, |v| v.abs()));
             if vel > STALL_VELOCITY {
                 g.last_moving = now;
             }
@@ -675,5 +761,35 @@ async fn image_loop(cams: &[CameraPubs], mut rx: mpsc::Receiver<(Time, Vec<Camer
                 tracing::warn!("{}/depth/image_raw: {e:?}", f.name);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn samples_keep_their_period_or_restart_when_far_behind() {
+        assert_eq!(next_sample(f64::NEG_INFINITY, 1.0, 0.02), 1.02);
+        assert!((next_sample(1.0, 1.004, 0.02) - 1.02).abs() < 1e-12);
+        assert!((next_sample(1.0, 1.05, 0.02) - 1.07).abs() < 1e-12);
+    }
+
+    #[test]
+    fn paced_clock_restarts_when_ahead_or_far_behind() {
+        // Sim time ahead of the clock (a tool stepped it): a normal tick from there.
+        let mut c = PacedClock::new(0.0, 0.01, 1.0);
+        assert_eq!(c.steps_due(3.0, 0.002), (5, false));
+        assert_eq!(c.sim0, 3.0);
+        // Far behind: skip ahead, and say so.
+        let mut c = PacedClock::new(0.0, 0.01, 1.0);
+        c.wall0 -= StdDuration::from_secs(2);
+        assert_eq!(c.steps_due(0.0, 0.002), (5, true));
+        assert_eq!(c.sim0, 0.0);
+        // Behind by a slow tick: the steps make it up.
+        let mut c = PacedClock::new(0.0, 0.01, 1.0);
+        c.wall0 -= StdDuration::from_millis(50);
+        let (steps, reset) = c.steps_due(0.0, 0.002);
+        assert!(!reset && steps >= 30, "{steps}");
     }
 }

@@ -6,8 +6,8 @@
 //!
 //! | name (default, relative to the node namespace unless absolute; remappable) | type | QoS (`gap_ros::node::qos`) |
 //! |---|---|---|
-//! | `joint_states` at `joint_state_rate` (50 Hz) | sensor_msgs/msg/JointState (9 joints, position, velocity, effort) | `sensor_data`: best effort, keep last 5 |
-//! | `<cam>/image_raw`, `<cam>/depth/image_raw` at `camera_rate` (10 Hz) | sensor_msgs/msg/Image (`rgb8`, `32FC1` metres) | sensor data |
+//! | `joint_states` at `joint_state_rate` (50 Hz) | sensor_msgs/msg/JointState (9 joints, position, velocity, effort) | `sensor_data_publisher`: best effort, volatile, keep last 1.1 s of samples |
+//! | `<cam>/image_raw`, `<cam>/depth/image_raw` at `camera_rate` (10 Hz) | sensor_msgs/msg/Image (`rgb8`, `32FC1` metres) | `sensor_data_publisher`: best effort, keep last 0.25 s (at least 5) |
 //! | `<cam>/camera_info` | sensor_msgs/msg/CameraInfo (plumb_bob, zero distortion) | reliable, keep last 5 |
 //! | `/tf` (with every joint state), `/tf_static` (latched) | tf2_msgs/msg/TFMessage | `tf`: reliable keep last 100 / `latched`: reliable transient local keep last 1 |
 //! | `/clock` (every update tick) | rosgraph_msgs/msg/Clock | `clock`: best effort keep last 1 (rclcpp `ClockQoS`) |
@@ -18,7 +18,11 @@
 //! [`frames`]. All stamps are **sim time** (the `/clock` value); the node runs the physics in
 //! real time (`real_time_factor`) in ticks of `update_rate` (100 Hz): each tick is one job on
 //! the simulator thread, which renders only when a camera frame is due, and images are encoded
-//! and published by a separate task so publishing never holds up the physics.
+//! and published by a separate task so publishing never holds up the physics. Sim time is
+//! paced by the wall clock: a tick held up by a render (two cameras take longer than one tick)
+//! or by a busy machine steps the time it missed, and reads a joint state at every sample time
+//! in it, so `/joint_states` keeps its rate and its stamps have no gaps (samples may arrive in
+//! short bursts). More than 1 s behind, sim time skips ahead instead (logged).
 //!
 //! **FollowJointTrajectory** follows ros2_control's JTC ([`trajectory`]): joints matched by
 //! name; a goal naming an unknown joint, repeating one, or (unless `allow_partial_joints_goal`)
