@@ -222,6 +222,35 @@ impl RealConnector {
         Provider::Connector(format!("real:{name}"))
     }
 
+    /// The driver's streams as `/diagnostics` reports them: OK while joint states arrive, WARN
+    /// when none came for a second, ERROR when none ever came; with each camera's image age.
+    pub fn driver_status(&self) -> gap_ros::diagnostics::Status {
+        use gap_ros::diagnostics::Status;
+        let joints = self.inner.streams.joints.borrow().clone();
+        let age = joints.received.map(|t| t.elapsed());
+        let mut status = match age {
+            None => Status::error("no joint states from the driver yet"),
+            Some(a) if a > std::time::Duration::from_secs(1) => {
+                Status::warn(format!("no joint states for {:.1} s", a.as_secs_f64()))
+            }
+            Some(_) => Status::ok("driver streams arriving"),
+        };
+        status = status.with("joint_states received", joints.seq).with(
+            "joint_states age (s)",
+            age.map(|a| format!("{:.3}", a.as_secs_f64())).unwrap_or_else(|| "never".into()),
+        );
+        let mut cameras: Vec<_> = self.inner.streams.cameras.iter().collect();
+        cameras.sort_by(|a, b| a.0.cmp(b.0));
+        for (name, cam) in cameras {
+            let age = cam.rgb.borrow().as_ref().map(|img| img.received.elapsed().as_secs_f64());
+            status = status.with(
+                format!("{name} image age (s)"),
+                age.map(|a| format!("{a:.3}")).unwrap_or_else(|| "never".into()),
+            );
+        }
+        status
+    }
+
     /// Registers the `robot.*` tools (never `sim.*`); returns their names.
     pub fn register_tools(&self, registry: &mut ToolRegistry) -> Result<Vec<String>, RegistryError> {
         let provider = self.provider();

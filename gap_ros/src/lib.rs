@@ -31,6 +31,7 @@ pub mod args;
 pub mod codec;
 pub mod diagnostics;
 pub mod lifecycle;
+pub mod managed_tools;
 pub mod node;
 pub mod remote_tools;
 pub mod testing;

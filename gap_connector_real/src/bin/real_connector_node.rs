@@ -18,9 +18,11 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use gap_connector_real::{Config, ConnectorError, attach};
-use gap_core::ToolRegistry;
+use gap_core::{CancellationToken, ToolRegistry};
+use gap_ros::diagnostics::{Diagnostics, DiagnosticsOptions, Status};
+use gap_ros::lifecycle::LifecycleGate;
+use gap_ros::managed_tools::ManagedTools;
 use gap_ros::node::{GapNode, domain_id_from_env};
-use gap_ros::tool_server::serve_registry;
 use ros2_client::ParameterValue;
 
 const NODE_NAME: &str = "real_connector_node";
@@ -71,13 +73,19 @@ async fn run() -> Result<(), Failure> {
         .parameters_for(&ros.namespace_or("/"), ros.node_name_or(NODE_NAME), |p| std::fs::read_to_string(p))
         .map_err(|e| Failure::Usage(e.to_string()))?;
     let mut param = None;
+    let mut managed = false;
     for (name, value) in &params {
         match (name.as_str(), value) {
             ("config", ParameterValue::String(s)) => param = Some(PathBuf::from(s)),
             ("config", other) => return Err(Failure::Usage(format!("parameter `config`: {other:?} is not a path"))),
+            ("managed", ParameterValue::Boolean(b)) => managed = *b,
+            ("managed", other) => return Err(Failure::Usage(format!("parameter `managed`: {other:?} is not a bool"))),
             ("use_sim_time", _) => {}
+            (other, _) if other.starts_with("diagnostic_updater.") => {}
             (other, _) => {
-                return Err(Failure::Usage(format!("unknown parameter `{other}` (this node has `config`)")));
+                return Err(Failure::Usage(format!(
+                    "unknown parameter `{other}` (this node has `config`, `managed`, `diagnostic_updater.*`)"
+                )));
             }
         }
     }
@@ -86,25 +94,47 @@ async fn run() -> Result<(), Failure> {
     let mapping = config.service_mapping();
 
     let domain = domain_id_from_env().map_err(|e| Failure::Usage(e.to_string()))?;
-    let declared = vec![("config".to_string(), ParameterValue::String(path.display().to_string()))];
+    let diagnostics_options = DiagnosticsOptions::new(config.base_frame.clone())
+        .with_parameters(&params)
+        .map_err(|e| Failure::Usage(e.to_string()))?;
+    let mut declared = vec![
+        ("config".to_string(), ParameterValue::String(path.display().to_string())),
+        ("managed".to_string(), ParameterValue::Boolean(managed)),
+    ];
+    declared.extend(diagnostics_options.parameters());
     let node =
         GapNode::with_parameters(NODE_NAME, "/", ros, domain, declared).map_err(|e| Failure::Run(e.to_string()))?;
     let mut registry = ToolRegistry::new();
-    attach(config, &node, &mut registry).map_err(|e| match e {
+    let connector = attach(config, &node, &mut registry).map_err(|e| match e {
         ConnectorError::Config(c) => Failure::Usage(c.to_string()),
         other => Failure::Run(other.to_string()),
     })?;
-    let server = serve_registry(&node, Arc::new(registry), &[], mapping)
-        .map_err(|e| Failure::Run(format!("serving the tools: {e}")))?;
-    println!("READY {}", server.catalog().node);
+    let tools = ManagedTools::new(&node, Arc::new(registry), Vec::new(), mapping);
+    let stop = CancellationToken::new();
+    let lifecycle = if managed {
+        Some(tools.lifecycle(stop.clone()).serve(&node, mapping).map_err(|e| Failure::Run(e.to_string()))?)
+    } else {
+        tools.serve().map_err(|e| Failure::Run(format!("serving the tools: {e}")))?;
+        None
+    };
+    let diagnostics =
+        Diagnostics::start(&node, diagnostics_options).map_err(|e| Failure::Run(format!("/diagnostics: {e}")))?;
+    diagnostics.add("driver", move || connector.driver_status());
+    let gate = lifecycle.as_ref().map(|l| l.gate()).unwrap_or_else(LifecycleGate::always_active);
+    let served = tools.clone();
+    diagnostics.add("tools", move || {
+        Status::ok(format!("{}", gate.state())).with("state", gate.state()).with("tools served", served.is_serving())
+    });
+    println!("READY {}", node.fully_qualified_name());
 
     let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
         .map_err(|e| Failure::Run(format!("installing the SIGTERM handler: {e}")))?;
     tokio::select! {
         _ = tokio::signal::ctrl_c() => {}
         _ = term.recv() => {}
+        () = stop.cancelled() => {}
     }
-    drop(server);
+    tools.withdraw();
     Ok(())
 }
 

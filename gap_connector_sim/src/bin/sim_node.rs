@@ -24,10 +24,10 @@ use gap_connector_sim::ros::{DriverConfig, DriverError, DriverStats, run_driver}
 use gap_connector_sim::{SimConnector, SimSpec};
 use gap_core::{CancellationToken, ToolRegistry};
 use gap_ros::diagnostics::{Diagnostics, DiagnosticsOptions, Status};
-use gap_ros::lifecycle::{CallbackReturn, Lifecycle, LifecycleGate};
+use gap_ros::lifecycle::{Lifecycle, LifecycleGate};
+use gap_ros::managed_tools::ManagedTools;
 use gap_ros::node::{GapNode, domain_id_from_env};
-use gap_ros::tool_server::{ToolServer, serve_registry, service_mapping_from_env};
-use ros2_client::service::ServiceMapping;
+use gap_ros::tool_server::service_mapping_from_env;
 
 const NODE_NAME: &str = "sim_node";
 const USAGE: &str = "usage: sim_node [--sim FAMILY/TASK[:SEED]] [--ros-args -r __ns:=/x -r __node:=name -r from:=to -p name:=value --params-file f.yaml]";
@@ -101,22 +101,23 @@ async fn run() -> Result<(), Failure> {
     // catalog (none when `serve_tools` is empty); while active only, when managed.
     let mut registry = ToolRegistry::new();
     connector.register_tools(&mut registry).map_err(|e| Failure::Run(format!("registering the tools: {e}")))?;
-    let tools = Arc::new(Mutex::new(ToolServing {
-        node: node.clone(),
-        registry: Arc::new(registry),
-        filter: config.tool_filter(),
-        mapping: config.service_mapping,
-        server: None,
-    }));
+    let tools =
+        config.tool_filter().map(|filter| ManagedTools::new(&node, Arc::new(registry), filter, config.service_mapping));
     let stats = Arc::new(DriverStats::default());
     let shutdown = CancellationToken::new();
     let (gate, _lifecycle) = if config.managed {
-        let handle = lifecycle(&tools, &shutdown)
+        let lifecycle = match &tools {
+            Some(tools) => tools.lifecycle(shutdown.clone()),
+            None => Lifecycle::new(),
+        };
+        let handle = lifecycle
             .serve(&node, config.service_mapping)
             .map_err(|e| Failure::Run(format!("lifecycle services: {e}")))?;
         (handle.gate(), Some(handle))
     } else {
-        lock(&tools).serve().map_err(Failure::Run)?;
+        if let Some(tools) = &tools {
+            tools.serve().map_err(|e| Failure::Run(format!("serving the tools: {e}")))?;
+        }
         (LifecycleGate::always_active(), None)
     };
     let diagnostics =
@@ -131,83 +132,10 @@ async fn run() -> Result<(), Failure> {
         _ = term.recv() => Ok(()),
         () = shutdown.cancelled() => Ok(()),
     };
-    lock(&tools).withdraw();
+    if let Some(tools) = &tools {
+        tools.withdraw();
+    }
     result
-}
-
-/// The tools `sim_node` serves, and whether it serves them now.
-struct ToolServing {
-    node: GapNode,
-    registry: Arc<ToolRegistry>,
-    filter: Option<Vec<String>>,
-    mapping: ServiceMapping,
-    server: Option<ToolServer>,
-}
-
-impl ToolServing {
-    fn serve(&mut self) -> Result<(), String> {
-        let Some(filter) = &self.filter else { return Ok(()) };
-        if self.server.is_none() {
-            let filter: Vec<&str> = filter.iter().map(String::as_str).collect();
-            let server = serve_registry(&self.node, self.registry.clone(), &filter, self.mapping)
-                .map_err(|e| format!("serving the tools: {e}"))?;
-            self.server = Some(server);
-        }
-        Ok(())
-    }
-
-    fn withdraw(&mut self) {
-        if let Some(mut server) = self.server.take()
-            && let Err(e) = server.withdraw()
-        {
-            tracing::warn!("withdrawing the tools: {e}");
-        }
-    }
-}
-
-fn lock(tools: &Mutex<ToolServing>) -> std::sync::MutexGuard<'_, ToolServing> {
-    tools.lock().unwrap_or_else(|p| p.into_inner())
-}
-
-/// The managed node's callbacks: tools while active; shutdown ends the process.
-fn lifecycle(tools: &Arc<Mutex<ToolServing>>, shutdown: &CancellationToken) -> Lifecycle {
-    let on_activate = tools.clone();
-    let on_deactivate = tools.clone();
-    let on_cleanup = tools.clone();
-    let on_shutdown = (tools.clone(), shutdown.clone());
-    Lifecycle::new()
-        .on_activate(move |_| {
-            let result = lock(&on_activate).serve();
-            async move {
-                match result {
-                    Ok(()) => CallbackReturn::Success,
-                    Err(e) => {
-                        tracing::error!("activate: {e}");
-                        CallbackReturn::Failure
-                    }
-                }
-            }
-        })
-        .on_deactivate(move |_| {
-            lock(&on_deactivate).withdraw();
-            async { CallbackReturn::Success }
-        })
-        .on_cleanup(move |_| {
-            lock(&on_cleanup).withdraw();
-            async { CallbackReturn::Success }
-        })
-        .on_shutdown(move |_| {
-            lock(&on_shutdown.0).withdraw();
-            let done = on_shutdown.1.clone();
-            async move {
-                // Let the transition be answered before the process goes.
-                tokio::spawn(async move {
-                    tokio::time::sleep(std::time::Duration::from_millis(500)).await;
-                    done.cancel();
-                });
-                CallbackReturn::Success
-            }
-        })
 }
 
 /// `sim_node: driver` on `/diagnostics`: rates achieved since the last report, sim time, state.
@@ -215,7 +143,7 @@ fn add_driver_status(
     diagnostics: &Diagnostics,
     stats: &Arc<DriverStats>,
     gate: &LifecycleGate,
-    tools: &Arc<Mutex<ToolServing>>,
+    tools: &Option<ManagedTools>,
 ) {
     let (stats, gate, tools) = (stats.clone(), gate.clone(), tools.clone());
     let last = Mutex::new((std::time::Instant::now(), 0u64, 0u64));
@@ -236,7 +164,7 @@ fn add_driver_status(
             .with("joint_states rate (Hz)", format!("{js_hz:.1}"))
             .with("camera frame sets rate (Hz)", format!("{img_hz:.1}"))
             .with("sim time (s)", format!("{:.3}", stats.sim_time_us.load(Ordering::Relaxed) as f64 / 1e6))
-            .with("tools served", lock(&tools).server.is_some())
+            .with("tools served", tools.as_ref().is_some_and(ManagedTools::is_serving))
     });
 }
 
