@@ -6,10 +6,11 @@
 //!
 //! The crate **is**:
 //! - the interface text, the source of truth: gap's own `gap_msgs/{msg,srv,action}` and copies of
-//!   the standard Jazzy definitions gap uses under `interfaces/<pkg>/msg|action/` (Time,
+//!   the standard Jazzy definitions gap uses under `interfaces/<pkg>/msg|srv|action/` (Time,
 //!   Duration, Header, Point, Vector3, Quaternion, Pose(Stamped), Transform(Stamped), Twist,
 //!   Image, CameraInfo, RegionOfInterest, JointState, JointTrajectory(+Point), the multi-DOF
-//!   trajectory types, control_msgs FollowJointTrajectory and GripperCommand, TFMessage, Log, Clock);
+//!   trajectory types, control_msgs FollowJointTrajectory and GripperCommand, TFMessage, Log, Clock,
+//!   and the rcl_interfaces parameter messages and services);
 //! - plain Rust serde types for each, one module per ROS package ([`builtin_interfaces`],
 //!   [`std_msgs`], [`geometry_msgs`], [`sensor_msgs`], [`trajectory_msgs`], [`control_msgs`],
 //!   [`tf2_msgs`], [`rcl_interfaces`], [`rosgraph_msgs`], and [`gap`] for ours), fields in `.msg` order, each with

@@ -8,7 +8,7 @@ use gap_msgs::builtin_interfaces::{Duration, Time};
 use gap_msgs::control_msgs::*;
 use gap_msgs::gap::*;
 use gap_msgs::geometry_msgs::*;
-use gap_msgs::rcl_interfaces::Log;
+use gap_msgs::rcl_interfaces::*;
 use gap_msgs::sensor_msgs::*;
 use gap_msgs::std_msgs::Header;
 use gap_msgs::tf2_msgs::TFMessage;
@@ -85,6 +85,13 @@ fn node_event(seq: u64) -> NodeEvent {
         node_name: "pick".into(),
         status: "running".into(),
         detail_json: r#"{"tool":"robot.move_to","ü":"é"}"#.into(),
+    }
+}
+
+fn int_param(name: &str, value: i64) -> Parameter {
+    Parameter {
+        name: name.into(),
+        value: ParameterValue { r#type: ParameterType::PARAMETER_INTEGER, integer_value: value, ..Default::default() },
     }
 }
 
@@ -228,6 +235,61 @@ fn cases() -> Vec<Case> {
             function: "step".into(),
             line: 42,
         }),
+        case(int_param("rate", 30)),
+        case(ParameterValue {
+            r#type: ParameterType::PARAMETER_BYTE_ARRAY,
+            // rosbags reads `byte` back as int8: bytes ≥ 128 would compare as negative numbers.
+            byte_array_value: Bytes(vec![0, 1, 127]),
+            ..Default::default()
+        }),
+        case(ParameterValue {
+            r#type: ParameterType::PARAMETER_STRING_ARRAY,
+            string_array_value: vec!["wrist".into(), "agentview".into()],
+            double_array_value: vec![0.5],
+            bool_array_value: vec![true, false],
+            integer_array_value: vec![-1, 1 << 40],
+            ..Default::default()
+        }),
+        case(FloatingPointRange { from_value: 0.0, to_value: 1.0, step: 0.25 }),
+        case(IntegerRange { from_value: -5, to_value: 5, step: 1 }),
+        case(ParameterDescriptor {
+            name: "camera_rate".into(),
+            r#type: ParameterType::PARAMETER_DOUBLE,
+            description: "Camera frames per second".into(),
+            additional_constraints: "> 0".into(),
+            read_only: true,
+            dynamic_typing: false,
+            floating_point_range: vec![FloatingPointRange { from_value: 0.1, to_value: 60.0, step: 0.0 }],
+            integer_range: vec![],
+        }),
+        case(SetParametersResult { successful: false, reason: "parameter 'x' is read-only".into() }),
+        case(ListParametersResult { names: vec!["a.b".into(), "c".into()], prefixes: vec!["a".into()] }),
+        case(ParameterEvent {
+            stamp: Time { sec: 5, nanosec: 6 },
+            node: "/gap_tool_server".into(),
+            new_parameters: vec![],
+            changed_parameters: vec![int_param("rate", 5)],
+            deleted_parameters: vec![int_param("old", 1)],
+        }),
+        case(ListParametersRequest { prefixes: vec!["camera".into()], depth: ListParametersRequest::DEPTH_RECURSIVE }),
+        case(ListParametersResponse { result: ListParametersResult { names: vec!["x".into()], prefixes: vec![] } }),
+        case(GetParametersRequest { names: vec!["a".into(), "b".into()] }),
+        case(GetParametersResponse { values: vec![int_param("a", 1).value, ParameterValue::default()] }),
+        case(GetParameterTypesRequest { names: vec!["a".into()] }),
+        case(GetParameterTypesResponse { types: Bytes(vec![ParameterType::PARAMETER_INTEGER, 0]) }),
+        case(DescribeParametersRequest { names: vec!["a".into()] }),
+        case(DescribeParametersResponse { descriptors: vec![ParameterDescriptor::default()] }),
+        case(SetParametersRequest { parameters: vec![int_param("a", 2), int_param("b", 3)] }),
+        case(SetParametersResponse {
+            results: vec![
+                SetParametersResult { successful: true, reason: String::new() },
+                SetParametersResult { successful: false, reason: "no".into() },
+            ],
+        }),
+        case(SetParametersAtomicallyRequest { parameters: vec![int_param("a", 2)] }),
+        case(SetParametersAtomicallyResponse {
+            result: SetParametersResult { successful: true, reason: String::new() },
+        }),
         // gap's own.
         case(ToolInfo {
             name: "robot.get_ee_pose".into(),
@@ -288,7 +350,9 @@ fn interface_texts() -> (serde_json::Map<String, serde_json::Value>, serde_json:
     let mut extra = serde_json::Map::new();
     for e in crate::msg_fields::entries() {
         let text = serde_json::Value::String(e.msg_text.to_string());
-        if e.type_name.starts_with("gap_msgs/") || e.type_name.starts_with("control_msgs/") {
+        // rosbags' store has no service types: register those from our text too.
+        let is_srv = e.type_name.contains("/srv/");
+        if e.type_name.starts_with("gap_msgs/") || e.type_name.starts_with("control_msgs/") || is_srv {
             extra.insert(e.type_name.into(), text);
         } else {
             standard.insert(e.type_name.into(), text);

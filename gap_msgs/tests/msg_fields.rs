@@ -59,6 +59,27 @@ pub fn entries() -> Vec<Entry> {
         entry::<<control_msgs::action::GripperCommand as Action>::Feedback>(),
         entry::<tf2_msgs::TFMessage>(),
         entry::<rcl_interfaces::Log>(),
+        entry::<rcl_interfaces::ParameterType>(),
+        entry::<rcl_interfaces::ParameterValue>(),
+        entry::<rcl_interfaces::Parameter>(),
+        entry::<rcl_interfaces::FloatingPointRange>(),
+        entry::<rcl_interfaces::IntegerRange>(),
+        entry::<rcl_interfaces::ParameterDescriptor>(),
+        entry::<rcl_interfaces::SetParametersResult>(),
+        entry::<rcl_interfaces::ListParametersResult>(),
+        entry::<rcl_interfaces::ParameterEvent>(),
+        entry::<<rcl_interfaces::srv::ListParameters as Service>::Request>(),
+        entry::<<rcl_interfaces::srv::ListParameters as Service>::Response>(),
+        entry::<<rcl_interfaces::srv::GetParameters as Service>::Request>(),
+        entry::<<rcl_interfaces::srv::GetParameters as Service>::Response>(),
+        entry::<<rcl_interfaces::srv::GetParameterTypes as Service>::Request>(),
+        entry::<<rcl_interfaces::srv::GetParameterTypes as Service>::Response>(),
+        entry::<<rcl_interfaces::srv::DescribeParameters as Service>::Request>(),
+        entry::<<rcl_interfaces::srv::DescribeParameters as Service>::Response>(),
+        entry::<<rcl_interfaces::srv::SetParameters as Service>::Request>(),
+        entry::<<rcl_interfaces::srv::SetParameters as Service>::Response>(),
+        entry::<<rcl_interfaces::srv::SetParametersAtomically as Service>::Request>(),
+        entry::<<rcl_interfaces::srv::SetParametersAtomically as Service>::Response>(),
         entry::<rosgraph_msgs::Clock>(),
         entry::<gap::ToolInfo>(),
         entry::<gap::ToolCatalog>(),
@@ -241,7 +262,7 @@ fn rust_fields_match_msg_text_in_order() {
 fn rust_constants_match_msg_text() {
     use gap_msgs::control_msgs::{FollowJointTrajectoryResult as Fjt, JointComponentTolerance as Jct};
     use gap_msgs::gap::{CallToolResponse as Ctr, NodeEvent as Ne, RunGraphResult as Rgr};
-    use gap_msgs::rcl_interfaces::Log;
+    use gap_msgs::rcl_interfaces::{ListParametersRequest as Lpr, Log, ParameterType as Pt};
     let rust: Vec<(&str, Vec<(&str, String)>)> = vec![
         (
             <Log as Message>::TYPE_NAME,
@@ -253,6 +274,22 @@ fn rust_constants_match_msg_text() {
                 ("FATAL", Log::FATAL.to_string()),
             ],
         ),
+        (
+            <Pt as Message>::TYPE_NAME,
+            vec![
+                ("PARAMETER_NOT_SET", Pt::PARAMETER_NOT_SET.to_string()),
+                ("PARAMETER_BOOL", Pt::PARAMETER_BOOL.to_string()),
+                ("PARAMETER_INTEGER", Pt::PARAMETER_INTEGER.to_string()),
+                ("PARAMETER_DOUBLE", Pt::PARAMETER_DOUBLE.to_string()),
+                ("PARAMETER_STRING", Pt::PARAMETER_STRING.to_string()),
+                ("PARAMETER_BYTE_ARRAY", Pt::PARAMETER_BYTE_ARRAY.to_string()),
+                ("PARAMETER_BOOL_ARRAY", Pt::PARAMETER_BOOL_ARRAY.to_string()),
+                ("PARAMETER_INTEGER_ARRAY", Pt::PARAMETER_INTEGER_ARRAY.to_string()),
+                ("PARAMETER_DOUBLE_ARRAY", Pt::PARAMETER_DOUBLE_ARRAY.to_string()),
+                ("PARAMETER_STRING_ARRAY", Pt::PARAMETER_STRING_ARRAY.to_string()),
+            ],
+        ),
+        (<Lpr as Message>::TYPE_NAME, vec![("DEPTH_RECURSIVE", Lpr::DEPTH_RECURSIVE.to_string())]),
         (
             <Jct as Message>::TYPE_NAME,
             vec![

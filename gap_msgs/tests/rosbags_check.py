@@ -102,9 +102,14 @@ def main():
         if name not in ts.fielddefs:
             continue
         ours = get_types_from_msg(text, name)[name]
-        if ours != ts.fielddefs[name]:
+        store = ts.fielddefs[name]
+        # rosidl gives a message without fields (ParameterType: constants only) one placeholder
+        # member; the text has none.
+        if not ours[1] and [f for f, _ in store[1]] == ['structure_needs_at_least_one_member']:
+            store = (store[0], [])
+        if ours != store:
             failures.append(f'{name}: our .msg differs from the rosbags Jazzy store:\n'
-                            f'  ours:  {ours}\n  store: {ts.fielddefs[name]}')
+                            f'  ours:  {ours}\n  store: {store}')
 
     extra = {}
     for name, text in cases_doc['interfaces'].items():

@@ -5,9 +5,12 @@
 //! - [`args`]: `--ros-args` parsing (remaps, `__ns`, `__node`, `-p`, `--params-file`,
 //!   `--log-level`) and ROS 2 name resolution — pure functions;
 //! - [`node`]: [`node::GapNode`] (ros2-client `Context` + `Node`, spinner on tokio,
-//!   `ROS_DOMAIN_ID`), the QoS profiles in [`node::qos`] (sensor data, reliable, latched, tf,
-//!   clock, services, actions), entity helpers with remapped names (publishers, subscriptions,
-//!   service servers/clients, action servers/clients), [`node::Wire`];
+//!   `ROS_DOMAIN_ID`, the standard parameter services), the QoS profiles in [`node::qos`]
+//!   (sensor data, reliable, latched, tf, clock, services, actions), entity helpers with
+//!   remapped names (publishers, subscriptions, service servers/clients, action
+//!   servers/clients), [`node::Wire`];
+//! - [`params`]: parameter declarations ([`params::ParamDecl`]: type, default, description,
+//!   read-only) and the rules a set must pass — pure functions;
 //! - [`codec`]: how values and errors travel in `CallTool` (JSON for small parts, msgpack for
 //!   n-d arrays, bytes and lists of ≥ 100 elements);
 //! - [`tool_server`]: [`tool_server::serve_registry`] — one `CallTool` service per tool at
@@ -23,5 +26,6 @@
 pub mod args;
 pub mod codec;
 pub mod node;
+pub mod params;
 pub mod remote_tools;
 pub mod tool_server;

@@ -4,23 +4,39 @@
 //!
 //! [`GapNode`] is cheap to clone (an `Arc`). Entities are created under a short lock on the
 //! underlying `ros2_client::Node`; nothing here holds that lock across an `.await`. The
-//! spinner (discovery, parameter services) runs as a tokio task from [`GapNode::new`] until the
-//! last clone is dropped — nothing is discovered without it.
+//! spinner (discovery) runs as a tokio task from [`GapNode::new`] until the last clone is
+//! dropped — nothing is discovered without it.
+//!
+//! **Parameters.** Every node declares its parameters ([`ParamDecl`]: type, default,
+//! description, read-only), takes their start values from the command line (`-p`,
+//! `--params-file`), and serves them over the six standard `rcl_interfaces` services
+//! (`~/list_parameters`, `~/get_parameters`, `~/get_parameter_types`, `~/describe_parameters`,
+//! `~/set_parameters`, `~/set_parameters_atomically`) with the node's service mapping, so
+//! `ros2 param list/get/set/describe/dump` work. The rules are in [`crate::params`]. The node's
+//! own code reads them with [`GapNode::parameter`], changes them with
+//! [`GapNode::set_parameter`], and hears of every accepted change through
+//! [`GapNode::parameter_changes`]. Accepted changes are also published on `/parameter_events`.
 //!
 //! The DDS domain is `ROS_DOMAIN_ID` (0 when unset), as in every ROS 2 node.
 
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex, MutexGuard, Weak};
 use std::time::Duration;
+
+use futures::StreamExt;
+use gap_msgs::rcl_interfaces as rcl;
+use gap_msgs::rcl_interfaces::srv as rcl_srv;
 
 use ros2_client::action::{ActionClientQosPolicies, ActionServerQosPolicies};
 use ros2_client::names::{ActionTypeName, MessageTypeName, Name, NodeName, ServiceTypeName};
-use ros2_client::parameters::ParameterValue;
+use ros2_client::parameters::{Parameter, ParameterValue};
 use ros2_client::qos::{Durability, History, QosProfile, Reliability, WhenFull};
 use ros2_client::service::ServiceMapping;
 use ros2_client::{ActionClient, ActionServer, Context, ContextOptions, Node, NodeOptions, Publisher, Subscription};
 use serde::{Deserialize, Serialize};
 
 use crate::args::{ArgsError, RosArgs};
+use crate::params::{self, ParamDecl, SetRefusal};
 
 /// Why a node or one of its entities could not be created.
 #[derive(Debug, thiserror::Error)]
@@ -40,6 +56,8 @@ pub enum NodeError {
     BadTypeName(String),
     #[error("a gap node needs a running tokio runtime (its spinner is a tokio task)")]
     NoRuntime,
+    #[error("parameter '{name}': {reason}")]
+    Param { name: String, reason: String },
 }
 
 /// QoS profiles (the ROS 2 presets gap uses).
@@ -143,6 +161,39 @@ fn split_type_name(full: &str) -> Result<(&str, &str), NodeError> {
     }
 }
 
+/// How a node is made, besides its names and command line: see [`GapNode::with_settings`].
+#[derive(Clone, Debug)]
+pub struct NodeSettings {
+    /// The DDS domain (see [`domain_id_from`]).
+    pub domain_id: u16,
+    /// The service mapping of the parameter services (as `tool_server::service_mapping_for`
+    /// picks it for the tools).
+    pub service_mapping: ServiceMapping,
+    /// The node's own parameters (`use_sim_time` is always declared as well).
+    pub parameters: Vec<ParamDecl>,
+}
+
+impl NodeSettings {
+    /// Domain `domain_id`, the `Enhanced` mapping (Fast DDS, the Jazzy default), no parameters.
+    pub fn new(domain_id: u16) -> Self {
+        NodeSettings { domain_id, service_mapping: ServiceMapping::Enhanced, parameters: Vec::new() }
+    }
+
+    pub fn service_mapping(mut self, mapping: ServiceMapping) -> Self {
+        self.service_mapping = mapping;
+        self
+    }
+
+    /// Adds declarations (a later one of the same name replaces an earlier one).
+    pub fn parameters<D: Into<ParamDecl>>(mut self, decls: impl IntoIterator<Item = D>) -> Self {
+        self.parameters.extend(decls.into_iter().map(Into::into));
+        self
+    }
+}
+
+/// How many change batches [`GapNode::parameter_changes`] receivers may lag behind.
+const CHANGES_CAPACITY: usize = 64;
+
 struct Inner {
     context: Context,
     node: Mutex<Node>,
@@ -151,10 +202,17 @@ struct Inner {
     namespace: String,
     fq_name: String,
     domain_id: u16,
+    /// The declarations by name (fixed once the node is up).
+    decls: BTreeMap<String, ParamDecl>,
+    changes: tokio::sync::broadcast::Sender<Vec<Parameter>>,
+    param_services: Mutex<Option<tokio::task::JoinHandle<()>>>,
 }
 
 impl Drop for Inner {
     fn drop(&mut self) {
+        if let Some(task) = self.param_services.lock().unwrap_or_else(|p| p.into_inner()).take() {
+            task.abort();
+        }
         self.node.lock().unwrap_or_else(|p| p.into_inner()).stop_spinner();
     }
 }
@@ -168,37 +226,79 @@ pub struct GapNode {
 impl GapNode {
     /// Creates the node `default_name` (overridden by `__node`) in `default_namespace`
     /// (overridden by `__ns`) on domain `domain_id` (see [`domain_id_from`]), declares the
-    /// command line's parameters, and spawns its spinner on the current tokio runtime.
+    /// command line's parameters, serves the parameter services with the service mapping of
+    /// `RMW_IMPLEMENTATION` (see [`GapNode::with_settings`]), and spawns its spinner on the
+    /// current tokio runtime.
     pub fn new(default_name: &str, default_namespace: &str, args: RosArgs, domain_id: u16) -> Result<Self, NodeError> {
-        Self::with_parameters(default_name, default_namespace, args, domain_id, Vec::new())
+        Self::with_parameters(default_name, default_namespace, args, domain_id, Vec::<ParamDecl>::new())
     }
 
-    /// [`GapNode::new`] that also declares the node's own parameters `declared` (name, value),
-    /// so `ros2 param list/get` show them; a command-line value of the same name overrides
-    /// the given one.
-    pub fn with_parameters(
+    /// [`GapNode::new`] that also declares the node's own parameters (a [`ParamDecl`], or a
+    /// `(name, value)` pair: a writable parameter without a description). A command-line value
+    /// of the same name overrides the declared default.
+    pub fn with_parameters<D: Into<ParamDecl>>(
         default_name: &str,
         default_namespace: &str,
         args: RosArgs,
         domain_id: u16,
-        declared: Vec<(String, ParameterValue)>,
+        declared: impl IntoIterator<Item = D>,
+    ) -> Result<Self, NodeError> {
+        let settings = NodeSettings::new(domain_id)
+            .service_mapping(crate::tool_server::service_mapping_from_env())
+            .parameters(declared);
+        Self::with_settings(default_name, default_namespace, args, settings)
+    }
+
+    /// The general constructor. Parameters: `use_sim_time` and `settings.parameters` are
+    /// declared; each command-line value (`-p`, `--params-file`, in order) overrides the
+    /// default of the parameter it names, converted to the declared type (see
+    /// [`params::initial_value`]; a value that does not fit is a [`NodeError::Param`]), and
+    /// declares the parameters the node did not. They are served on `~/get_parameters` and
+    /// the other five services with `settings.service_mapping`.
+    pub fn with_settings(
+        default_name: &str,
+        default_namespace: &str,
+        args: RosArgs,
+        settings: NodeSettings,
     ) -> Result<Self, NodeError> {
         let runtime = tokio::runtime::Handle::try_current().map_err(|_| NodeError::NoRuntime)?;
         let name = args.node_name_or(default_name).to_string();
         let namespace = args.namespace_or(default_namespace);
-        let mut params = declared;
-        for (pname, value) in args.parameters_for(&namespace, &name, |p| std::fs::read_to_string(p))? {
-            params.retain(|(n, _)| *n != pname);
-            params.push((pname, value));
+        let domain_id = settings.domain_id;
+
+        let mut decls: BTreeMap<String, ParamDecl> = BTreeMap::new();
+        for d in std::iter::once(ParamDecl::use_sim_time()).chain(settings.parameters) {
+            decls.insert(d.name.clone(), d);
         }
+        let mut values: BTreeMap<String, ParameterValue> =
+            decls.values().map(|d| (d.name.clone(), d.default.clone())).collect();
+        // Parameters only the command line names are declared with the type it gives them.
+        let mut command_line_only = std::collections::BTreeSet::new();
+        for (pname, value) in args.parameters_for(&namespace, &name, |p| std::fs::read_to_string(p))? {
+            let value = match decls.get(&pname) {
+                Some(decl) if !command_line_only.contains(&pname) => params::initial_value(decl, value)
+                    .map_err(|reason| NodeError::Param { name: pname.clone(), reason })?,
+                _ => {
+                    let decl = ParamDecl::new(&pname, value.clone())
+                        .description("Given on the command line; the node does not declare it");
+                    decls.insert(pname.clone(), decl);
+                    command_line_only.insert(pname.clone());
+                    value
+                }
+            };
+            values.insert(pname, value);
+        }
+
         let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
             .map_err(|e| NodeError::Context(format!("{e:?}")))?;
         let node_name = NodeName::new(&namespace, &name)
             .map_err(|e| NodeError::Node { node: format!("{namespace}/{name}"), reason: format!("{e:?}") })?;
         let fq_name = node_name.fully_qualified_name();
-        let mut options = NodeOptions::new().enable_rosout(true);
-        for (pname, value) in params {
-            options = options.declare_parameter(&pname, value);
+        // ros2-client keeps the values (use_sim_time drives its clock; it publishes
+        // /parameter_events); gap serves the services itself, with descriptions and rules.
+        let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
+        for (pname, value) in &values {
+            options = options.declare_parameter(pname, value.clone());
         }
         let mut node = context
             .new_node(node_name, options)
@@ -211,10 +311,26 @@ impl GapNode {
                 tracing::warn!("spinner of {spin_name} stopped: {e:?}");
             }
         });
+        let (changes, _) = tokio::sync::broadcast::channel(CHANGES_CAPACITY);
+        let gap_node = GapNode {
+            inner: Arc::new(Inner {
+                context,
+                node: Mutex::new(node),
+                args,
+                name,
+                namespace,
+                fq_name: fq_name.clone(),
+                domain_id,
+                decls,
+                changes,
+                param_services: Mutex::new(None),
+            }),
+        };
+        let services = ParamServices::new(&gap_node, settings.service_mapping)?;
+        let task = runtime.spawn(services.serve(Arc::downgrade(&gap_node.inner)));
+        *gap_node.inner.param_services.lock().unwrap_or_else(|p| p.into_inner()) = Some(task);
         tracing::debug!("node {fq_name} up on ROS_DOMAIN_ID={domain_id}");
-        Ok(GapNode {
-            inner: Arc::new(Inner { context, node: Mutex::new(node), args, name, namespace, fq_name, domain_id }),
-        })
+        Ok(gap_node)
     }
 
     /// [`GapNode::new`] with the domain from the `ROS_DOMAIN_ID` environment variable.
@@ -245,6 +361,34 @@ impl GapNode {
 
     pub fn context(&self) -> &Context {
         &self.inner.context
+    }
+
+    /// The current value of parameter `name` (`None`: not declared).
+    pub fn parameter(&self, name: &str) -> Option<ParameterValue> {
+        self.lock().get_parameter(name)
+    }
+
+    /// The declaration of parameter `name`.
+    pub fn parameter_decl(&self, name: &str) -> Option<&ParamDecl> {
+        self.inner.decls.get(name)
+    }
+
+    /// Every declared parameter, by name.
+    pub fn parameter_decls(&self) -> impl Iterator<Item = &ParamDecl> {
+        self.inner.decls.values()
+    }
+
+    /// Sets parameter `name` under the same rules as a remote set (declared, same type, not
+    /// read-only): what the node's own code uses to change its parameters.
+    pub fn set_parameter(&self, name: &str, value: ParameterValue) -> Result<(), SetRefusal> {
+        set_parameters(&self.inner, vec![Parameter { name: name.to_string(), value }], false).remove(0)
+    }
+
+    /// Every accepted change from now on, one batch per set request (a `set_parameters`
+    /// request, an atomic set, or one [`GapNode::set_parameter`]). A receiver that falls more
+    /// than 64 batches behind gets `RecvError::Lagged` and then the newest ones.
+    pub fn parameter_changes(&self) -> tokio::sync::broadcast::Receiver<Vec<Parameter>> {
+        self.inner.changes.subscribe()
     }
 
     /// The underlying ros2-client node, locked. Do not hold the guard across an `.await`.
@@ -369,6 +513,213 @@ impl GapNode {
         dp.discovered_readers().iter().any(|r| r.subscription_topic_data.topic_name == rq)
             && dp.discovered_writers().iter().any(|w| w.publication_topic_data.topic_name == rr)
     }
+}
+
+/// Applies `params` to the node under [`params::check_set`]: each on its own, or (`atomic`)
+/// all or none. Returns one result per parameter (for `atomic`, the same result for each).
+fn set_parameters(inner: &Inner, params: Vec<Parameter>, atomic: bool) -> Vec<Result<(), SetRefusal>> {
+    let check = |p: &Parameter| params::check_set(&p.name, inner.decls.get(&p.name), &p.value);
+    let node = inner.node.lock().unwrap_or_else(|p| p.into_inner());
+    let apply = |p: &Parameter| {
+        node.set_parameter(&p.name, p.value.clone())
+            .map_err(|reason| SetRefusal::Rejected { name: p.name.clone(), reason })
+    };
+    let results: Vec<Result<(), SetRefusal>> = if atomic {
+        let outcome = params.iter().map(check).collect::<Result<Vec<()>, _>>().and_then(|_| {
+            // Checked as a whole: the store accepts what passed the rules (same type, declared).
+            params.iter().try_for_each(apply)
+        });
+        vec![outcome; params.len()]
+    } else {
+        params.iter().map(|p| check(p).and_then(|()| apply(p))).collect()
+    };
+    drop(node);
+    let accepted: Vec<Parameter> =
+        params.into_iter().zip(&results).filter(|(_, r)| r.is_ok()).map(|(p, _)| p).collect();
+    if !accepted.is_empty() {
+        tracing::info!(
+            "parameters of {} set: {}",
+            inner.fq_name,
+            accepted.iter().map(|p| format!("{}={:?}", p.name, p.value)).collect::<Vec<_>>().join(", ")
+        );
+        // No receivers is fine.
+        let _ = inner.changes.send(accepted);
+    }
+    results
+}
+
+fn set_result(r: &Result<(), SetRefusal>) -> rcl::SetParametersResult {
+    match r {
+        Ok(()) => rcl::SetParametersResult { successful: true, reason: String::new() },
+        Err(e) => rcl::SetParametersResult { successful: false, reason: e.to_string() },
+    }
+}
+
+/// The parameters of a set request; one whose value has an unknown type code is refused.
+fn request_params(parameters: &[rcl::Parameter]) -> Vec<Result<Parameter, SetRefusal>> {
+    parameters
+        .iter()
+        .map(|p| {
+            params::from_msg(&p.value)
+                .map(|value| Parameter { name: p.name.clone(), value })
+                .map_err(|code| SetRefusal::UnknownType { name: p.name.clone(), code })
+        })
+        .collect()
+}
+
+type RclServer<S> =
+    ros2_client::Server<Wire<<S as gap_msgs::Service>::Request>, Wire<<S as gap_msgs::Service>::Response>>;
+
+/// The six parameter services of a node.
+struct ParamServices {
+    list: RclServer<rcl_srv::ListParameters>,
+    get: RclServer<rcl_srv::GetParameters>,
+    types: RclServer<rcl_srv::GetParameterTypes>,
+    describe: RclServer<rcl_srv::DescribeParameters>,
+    set: RclServer<rcl_srv::SetParameters>,
+    set_atomically: RclServer<rcl_srv::SetParametersAtomically>,
+}
+
+impl ParamServices {
+    fn new(node: &GapNode, mapping: ServiceMapping) -> Result<Self, NodeError> {
+        Ok(ParamServices {
+            list: node.server::<rcl_srv::ListParameters>("~/list_parameters", mapping)?,
+            get: node.server::<rcl_srv::GetParameters>("~/get_parameters", mapping)?,
+            types: node.server::<rcl_srv::GetParameterTypes>("~/get_parameter_types", mapping)?,
+            describe: node.server::<rcl_srv::DescribeParameters>("~/describe_parameters", mapping)?,
+            set: node.server::<rcl_srv::SetParameters>("~/set_parameters", mapping)?,
+            set_atomically: node.server::<rcl_srv::SetParametersAtomically>("~/set_parameters_atomically", mapping)?,
+        })
+    }
+
+    /// Answers requests until the node is gone. Holds only a weak reference to it, so that
+    /// the node drops (and aborts this task) when its last `GapNode` clone does.
+    async fn serve(self, node: Weak<Inner>) {
+        let (mut list, mut get, mut types) = (
+            self.list.receive_request_stream(),
+            self.get.receive_request_stream(),
+            self.types.receive_request_stream(),
+        );
+        let (mut describe, mut set, mut set_atomically) = (
+            self.describe.receive_request_stream(),
+            self.set.receive_request_stream(),
+            self.set_atomically.receive_request_stream(),
+        );
+        loop {
+            // Each answer is computed synchronously (a short lock on the node); only sending
+            // awaits.
+            let sent = futures::select! {
+                r = list.select_next_some() => match answer(&node, "list_parameters", r, answer_list) {
+                    Some((id, resp)) => self.list.async_send_response(id, Wire(resp)).await,
+                    None => continue,
+                },
+                r = get.select_next_some() => match answer(&node, "get_parameters", r, answer_get) {
+                    Some((id, resp)) => self.get.async_send_response(id, Wire(resp)).await,
+                    None => continue,
+                },
+                r = types.select_next_some() => match answer(&node, "get_parameter_types", r, answer_types) {
+                    Some((id, resp)) => self.types.async_send_response(id, Wire(resp)).await,
+                    None => continue,
+                },
+                r = describe.select_next_some() => match answer(&node, "describe_parameters", r, answer_describe) {
+                    Some((id, resp)) => self.describe.async_send_response(id, Wire(resp)).await,
+                    None => continue,
+                },
+                r = set.select_next_some() => match answer(&node, "set_parameters", r, answer_set) {
+                    Some((id, resp)) => self.set.async_send_response(id, Wire(resp)).await,
+                    None => continue,
+                },
+                r = set_atomically.select_next_some() => {
+                    match answer(&node, "set_parameters_atomically", r, answer_set_atomically) {
+                        Some((id, resp)) => self.set_atomically.async_send_response(id, Wire(resp)).await,
+                        None => continue,
+                    }
+                }
+            };
+            if let Err(e) = sent {
+                tracing::warn!("sending a parameter service response failed: {e:?}");
+            }
+        }
+    }
+}
+
+/// The answer to one request, or `None` when the request is unreadable or the node is gone.
+fn answer<Q, A, E: std::fmt::Debug>(
+    node: &Weak<Inner>,
+    service: &str,
+    request: Result<(ros2_client::RmwRequestId, Wire<Q>), E>,
+    f: impl FnOnce(&Inner, Q) -> A,
+) -> Option<(ros2_client::RmwRequestId, A)> {
+    let (id, Wire(req)) = request.map_err(|e| tracing::warn!("{service}: unreadable request: {e:?}")).ok()?;
+    let inner = node.upgrade()?;
+    Some((id, f(&inner, req)))
+}
+
+fn answer_list(inner: &Inner, req: rcl::ListParametersRequest) -> rcl::ListParametersResponse {
+    let names = inner.node.lock().unwrap_or_else(|p| p.into_inner()).list_parameters();
+    rcl::ListParametersResponse { result: params::list(names.iter().map(String::as_str), &req.prefixes, req.depth) }
+}
+
+fn answer_get(inner: &Inner, req: rcl::GetParametersRequest) -> rcl::GetParametersResponse {
+    let values = current_values(inner, &req.names).map(|vs| vs.iter().map(params::to_msg).collect());
+    rcl::GetParametersResponse { values: values.unwrap_or_default() }
+}
+
+fn answer_types(inner: &Inner, req: rcl::GetParameterTypesRequest) -> rcl::GetParameterTypesResponse {
+    let node = inner.node.lock().unwrap_or_else(|p| p.into_inner());
+    let codes: Vec<u8> = req
+        .names
+        .iter()
+        .map(|name| node.get_parameter(name).as_ref().map_or(rcl::ParameterType::PARAMETER_NOT_SET, params::type_code))
+        .collect();
+    rcl::GetParameterTypesResponse { types: codes.into() }
+}
+
+fn answer_describe(inner: &Inner, req: rcl::DescribeParametersRequest) -> rcl::DescribeParametersResponse {
+    let descriptors = current_values(inner, &req.names).map(|values| {
+        req.names
+            .iter()
+            .zip(&values)
+            .filter_map(|(name, value)| inner.decls.get(name).map(|d| params::descriptor(d, value)))
+            .collect()
+    });
+    rcl::DescribeParametersResponse { descriptors: descriptors.unwrap_or_default() }
+}
+
+fn answer_set(inner: &Inner, req: rcl::SetParametersRequest) -> rcl::SetParametersResponse {
+    let parsed = request_params(&req.parameters);
+    let valid: Vec<Parameter> = parsed.iter().filter_map(|p| p.as_ref().ok().cloned()).collect();
+    let mut applied = set_parameters(inner, valid, false).into_iter();
+    let results = parsed
+        .into_iter()
+        .map(|p| match p {
+            Ok(_) => applied.next().unwrap_or(Ok(())),
+            Err(e) => Err(e),
+        })
+        .map(|r| set_result(&r))
+        .collect();
+    rcl::SetParametersResponse { results }
+}
+
+fn answer_set_atomically(
+    inner: &Inner,
+    req: rcl::SetParametersAtomicallyRequest,
+) -> rcl::SetParametersAtomicallyResponse {
+    let outcome =
+        request_params(&req.parameters).into_iter().collect::<Result<Vec<Parameter>, SetRefusal>>().and_then(|ps| {
+            if ps.is_empty() {
+                return Ok(());
+            }
+            set_parameters(inner, ps, true).remove(0)
+        });
+    rcl::SetParametersAtomicallyResponse { result: set_result(&outcome) }
+}
+
+/// The values of `names`, or `None` when one is not declared (the request then gets an empty
+/// answer, as from rclcpp).
+fn current_values(inner: &Inner, names: &[String]) -> Option<Vec<ParameterValue>> {
+    let node = inner.node.lock().unwrap_or_else(|p| p.into_inner());
+    names.iter().map(|n| node.get_parameter(n)).collect()
 }
 
 #[cfg(test)]

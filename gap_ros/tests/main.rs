@@ -4,6 +4,8 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod params;
+
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;

@@ -1,14 +1,55 @@
 //! A small node that serves test tools over CallTool (`test.echo`, `test.add`, `test.noop`,
-//! `test.sleep`, `test.fail`, `test.big`, `test.image`), for gap_ros's tests and benchmark,
-//! and as a demo: `gap_tool_server [--ros-args ...]`. Prints `READY <node>` once serving.
+//! `test.sleep`, `test.fail`, `test.big`, `test.image`, `test.params`), for gap_ros's tests and
+//! benchmark, and as a demo: `gap_tool_server [--ros-args ...]`. Prints `READY <node>` once
+//! serving.
+//!
+//! Parameters (`ros2 param list /gap_tool_server`):
+//! - `sleep_scale` (double, 1.0): factor on the `secs` of `test.sleep`; can be set while running;
+//! - `max_list_len` (integer, 10000000, read-only): the largest `n` `test.big` accepts;
+//! - `use_sim_time`, as on every node.
 
 use std::sync::Arc;
 use std::time::Duration;
 
 use gap_core::{FailureKind, FnTool, NdArray, Provider, ToolDescriptor, ToolError, ToolRegistry, Value};
+use gap_ros::node::GapNode;
+use gap_ros::params::ParamDecl;
+use ros2_client::parameters::ParameterValue;
 use serde_json::json;
 
-fn registry() -> Result<ToolRegistry, Box<dyn std::error::Error>> {
+const USAGE: &str =
+    "usage: gap_tool_server [--ros-args -r __ns:=/x -r __node:=name -p name:=value --params-file f.yaml]";
+
+/// The node's parameters.
+fn parameters() -> Vec<ParamDecl> {
+    vec![
+        ParamDecl::new("sleep_scale", ParameterValue::Double(1.0))
+            .description("Factor applied to the `secs` argument of test.sleep")
+            .constraints(">= 0"),
+        ParamDecl::new("max_list_len", ParameterValue::Integer(10_000_000))
+            .description("The largest `n` test.big accepts")
+            .read_only(),
+    ]
+}
+
+/// A parameter value as a tool result value.
+fn param_json(v: &ParameterValue) -> serde_json::Value {
+    use ParameterValue as P;
+    match v {
+        P::NotSet => serde_json::Value::Null,
+        P::Boolean(b) => json!(b),
+        P::Integer(i) => json!(i),
+        P::Double(d) => json!(d),
+        P::String(s) => json!(s),
+        P::ByteArray(a) => json!(a),
+        P::BooleanArray(a) => json!(a),
+        P::IntegerArray(a) => json!(a),
+        P::DoubleArray(a) => json!(a),
+        P::StringArray(a) => json!(a),
+    }
+}
+
+fn registry(node: &GapNode) -> Result<ToolRegistry, Box<dyn std::error::Error>> {
     let mut r = ToolRegistry::new();
     let any = json!({"type": "object", "additionalProperties": true});
     r.register(
@@ -39,9 +80,14 @@ fn registry() -> Result<ToolRegistry, Box<dyn std::error::Error>> {
     let sleep = ToolDescriptor::new("test.sleep", "Sleeps `secs` seconds").with_schema(json!({
         "type": "object", "properties": {"secs": {"type": "number"}}, "required": ["secs"], "additionalProperties": false
     }));
+    let n = node.clone();
     r.register(
-        Arc::new(FnTool::new(sleep, |ctx, a| {
-            let secs = a.get("secs").and_then(Value::as_f64).unwrap_or(0.0).clamp(0.0, 3600.0);
+        Arc::new(FnTool::new(sleep, move |ctx, a| {
+            let scale = match n.parameter("sleep_scale") {
+                Some(ParameterValue::Double(s)) => s,
+                _ => 1.0,
+            };
+            let secs = (a.get("secs").and_then(Value::as_f64).unwrap_or(0.0) * scale).clamp(0.0, 3600.0);
             Box::pin(async move {
                 tokio::select! {
                     _ = tokio::time::sleep(Duration::from_secs_f64(secs)) => Ok(Value::map([("slept", Value::Float(secs))])),
@@ -80,14 +126,35 @@ fn registry() -> Result<ToolRegistry, Box<dyn std::error::Error>> {
         )),
         Provider::Builtin,
     )?;
+    let big_node = node.clone();
     r.register(
         Arc::new(FnTool::blocking(
             ToolDescriptor::new("test.big", "A list of n floats").with_schema(json!({
                 "type": "object", "properties": {"n": {"type": "integer"}}, "required": ["n"], "additionalProperties": false
             })),
-            |_, a| {
-                let n = a.get("n").and_then(Value::as_i64).unwrap_or(0).clamp(0, 10_000_000) as usize;
+            move |_, a| {
+                let max = match big_node.parameter("max_list_len") {
+                    Some(ParameterValue::Integer(m)) => m.max(0),
+                    _ => 0,
+                };
+                let n = a.get("n").and_then(Value::as_i64).unwrap_or(0).clamp(0, max) as usize;
                 Ok(Value::map([("values", Value::List((0..n).map(|i| Value::Float(i as f64)).collect())), ("n", Value::from(n))]))
+            },
+        )),
+        Provider::Builtin,
+    )?;
+    let n = node.clone();
+    r.register(
+        Arc::new(FnTool::blocking(
+            ToolDescriptor::new("test.params", "The node's parameters and values"),
+            move |_, _| {
+                let values: serde_json::Map<String, serde_json::Value> = n
+                    .parameter_decls()
+                    .map(|d| {
+                        (d.name.clone(), n.parameter(&d.name).as_ref().map_or(serde_json::Value::Null, param_json))
+                    })
+                    .collect();
+                Ok(Value::from(serde_json::Value::Object(values)))
             },
         )),
         Provider::Builtin,
@@ -113,10 +180,18 @@ async fn main() -> std::process::ExitCode {
 async fn run() -> Result<(), Box<dyn std::error::Error>> {
     let argv: Vec<String> = std::env::args().skip(1).collect();
     let args = gap_ros::args::parse(&argv)?;
-    let node = gap_ros::node::GapNode::from_env("gap_tool_server", "/", args)?;
+    if args.user_args.iter().any(|a| a == "-h" || a == "--help") {
+        println!("{USAGE}");
+        return Ok(());
+    }
+    if let Some(other) = args.user_args.first() {
+        return Err(format!("unknown argument `{other}`\n{USAGE}").into());
+    }
+    let domain = gap_ros::node::domain_id_from_env()?;
+    let node = GapNode::with_parameters("gap_tool_server", "/", args, domain, parameters())?;
     let server = gap_ros::tool_server::serve_registry(
         &node,
-        Arc::new(registry()?),
+        Arc::new(registry(&node)?),
         &[],
         gap_ros::tool_server::service_mapping_from_env(),
     )?;

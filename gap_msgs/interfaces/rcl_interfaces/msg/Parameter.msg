@@ -1,0 +1,3 @@
+# One parameter: its name and its value.
+string name
+ParameterValue value
