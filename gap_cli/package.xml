@@ -6,6 +6,11 @@
   <description>The gap command line: run graphs, and more subcommands as they land.</description>
   <maintainer email="gap@example.invalid">gap developers</maintainer>
   <license>Apache-2.0</license>
+
+  <depend>gap_core</depend>
+  <depend>gap_executor</depend>
+  <depend>gap_connector_sim</depend>
+
   <export>
     <build_type>ament_cargo</build_type>
   </export>

@@ -6,6 +6,10 @@
   <description>The embedded MuJoCo tabletop simulator of gap: a Franka-class arm, cameras, task families and the robot.* and sim.* tools.</description>
   <maintainer email="gap@example.invalid">gap developers</maintainer>
   <license>Apache-2.0</license>
+
+  <depend>gap_core</depend>
+  <depend>gap_ros</depend>
+
   <export>
     <build_type>ament_cargo</build_type>
   </export>

@@ -6,6 +6,10 @@
   <description>gap graph executor: workflow v3, validation, super-step execution, Rhai scripts, traces; run_graph.</description>
   <maintainer email="gap@example.invalid">gap developers</maintainer>
   <license>Apache-2.0</license>
+
+  <depend>gap_core</depend>
+  <depend>gap_connector_sim</depend>
+
   <export>
     <build_type>ament_cargo</build_type>
   </export>

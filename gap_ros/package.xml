@@ -6,6 +6,9 @@
   <description>ROS 2 plumbing shared by every gap node binary: the ros2cli command line, node creation, QoS profiles, tools served as CallTool services and remote tools discovered from /gap/tool_catalog.</description>
   <maintainer email="gap@example.invalid">gap developers</maintainer>
   <license>Apache-2.0</license>
+
+  <depend>gap_core</depend>
+
   <export>
     <build_type>ament_cargo</build_type>
   </export>

@@ -13,3 +13,5 @@ if cargo nextest --version >/dev/null 2>&1; then
 else
     cargo test --workspace --no-fail-fast
 fi
+# colcon build into a ROS install layout, and the installed binaries (see the script).
+bash scripts/test_colcon.sh
