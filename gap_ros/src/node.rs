@@ -26,7 +26,6 @@ use std::time::Duration;
 use futures::StreamExt;
 use gap_msgs::rcl_interfaces as rcl;
 use gap_msgs::rcl_interfaces::srv as rcl_srv;
-
 use ros2_client::action::{ActionClientQosPolicies, ActionServerQosPolicies};
 use ros2_client::names::{ActionTypeName, MessageTypeName, Name, NodeName, ServiceTypeName};
 use ros2_client::parameters::{Parameter, ParameterValue};

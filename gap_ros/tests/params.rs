@@ -166,6 +166,31 @@ async fn parameter_services_over_dds() {
     assert_eq!(get(&node, &["sleep_scale", "use_sim_time"]).await, [P::Double(3.0), P::Boolean(true)]);
 }
 
+/// The node's own code: reads, sets under the same rules, and hears of accepted changes.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_node_reads_sets_and_watches_its_parameters() {
+    let args = gap_ros::args::parse(&names(&["--ros-args", "-p", "rate:=5", "-p", "mode:=yes"])).unwrap();
+    let decls = vec![
+        params::ParamDecl::new("rate", P::Double(1.0)).description("Hz"),
+        params::ParamDecl::new("mode", P::Boolean(false)).read_only(),
+    ];
+    let node = GapNode::with_parameters("local", "/", args, domain(5), decls).unwrap();
+    // Command-line values, converted to the declared types.
+    assert_eq!(node.parameter("rate"), Some(P::Double(5.0)));
+    assert_eq!(node.parameter("mode"), Some(P::Boolean(true)));
+    assert_eq!(node.parameter("use_sim_time"), Some(P::Boolean(false)));
+    assert_eq!(node.parameter_decl("rate").map(|d| d.description.as_str()), Some("Hz"));
+
+    let mut changes = node.parameter_changes();
+    node.set_parameter("rate", P::Double(7.5)).unwrap();
+    let batch = changes.recv().await.unwrap();
+    assert_eq!((batch[0].name.as_str(), &batch[0].value), ("rate", &P::Double(7.5)));
+    assert_eq!(node.parameter("rate"), Some(P::Double(7.5)));
+    assert!(matches!(node.set_parameter("mode", P::Boolean(false)), Err(params::SetRefusal::ReadOnly { .. })));
+    assert!(matches!(node.set_parameter("rate", P::Integer(1)), Err(params::SetRefusal::WrongType { .. })));
+    assert!(changes.try_recv().is_err(), "refused sets are not changes");
+}
+
 #[test]
 fn a_command_line_value_of_the_wrong_type_stops_the_node() {
     let out = Command::new(env!("CARGO_BIN_EXE_gap_tool_server"))
