@@ -9,8 +9,10 @@
 #
 # colcon-cargo gives each package its own cargo target directory (build/<pkg>); cargo's
 # build-dir (CARGO_BUILD_BUILD_DIR, default: the test suite's target directory) holds the
-# intermediate artifacts, so dependencies are compiled once and shared with `cargo test`.
-# A debug build (cargo ament-build's default), as for the tests.
+# intermediate artifacts, so the packages share compiled dependencies with each other and, where
+# the feature sets agree, with `cargo test`. A debug build (cargo ament-build's default). Measured
+# on 2 busy cores after a cold `cargo nextest run --workspace` build (8.6 min CPU): the colcon
+# build adds 6.9 min CPU (17 min wall at load 10); with everything built, 2 s.
 set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "${REPO_ROOT}"
@@ -42,8 +44,10 @@ ok() {
 
 status_before="$(git -C "${REPO_ROOT}" status --porcelain --untracked-files=all)"
 start=$(date +%s)
-(cd "${WS}" && colcon build --base-paths "${REPO_ROOT}" --packages-skip gap_msgs) ||
-    fail "colcon build failed (logs in ${WS}/log)"
+if ! (cd "${WS}" && colcon build --base-paths "${REPO_ROOT}" --packages-skip gap_msgs); then
+    trap - EXIT
+    fail "colcon build failed (logs kept in ${WS}/log)"
+fi
 ok "colcon build --packages-skip gap_msgs ($(($(date +%s) - start)) s)"
 [[ "$(git -C "${REPO_ROOT}" status --porcelain --untracked-files=all)" == "${status_before}" ]] ||
     fail "colcon build changed files in the repository: $(git -C "${REPO_ROOT}" status --porcelain)"
