@@ -6,6 +6,10 @@
   <description>The robot.* tools of gap on top of an existing ROS 2 driver: /joint_states, a FollowJointTrajectory controller, a GripperCommand action, camera Image and CameraInfo topics and tf, named in a YAML config; binary real_connector_node serves them over CallTool.</description>
   <maintainer email="gap@example.invalid">gap developers</maintainer>
   <license>Apache-2.0</license>
+
+  <depend>gap_core</depend>
+  <depend>gap_ros</depend>
+
   <export>
     <build_type>ament_cargo</build_type>
   </export>
