@@ -30,10 +30,12 @@ impl Log {
 }
 
 /// `rcl_interfaces/msg/ParameterType`: the type codes of [`ParameterValue::r#type`] and
-/// [`ParameterDescriptor::r#type`]. The message has constants only; it is never sent on its own
-/// (ROS would put one placeholder byte on the wire for it, this struct serializes to none).
+/// [`ParameterDescriptor::r#type`]. The message has constants only; like every field-less ROS 2
+/// type it carries rosidl's one-byte placeholder on the wire.
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq, Default)]
-pub struct ParameterType {}
+pub struct ParameterType {
+    pub structure_needs_at_least_one_member: u8,
+}
 crate::message!(ParameterType, "rcl_interfaces/msg/ParameterType", "interfaces/rcl_interfaces/msg/ParameterType.msg");
 
 impl ParameterType {

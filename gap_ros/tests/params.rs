@@ -68,7 +68,16 @@ async fn parameter_services_over_dds() {
 
     // ros2 param list
     let listed = call_srv::<ListParameters>(&node, "list_parameters", rcl::ListParametersRequest::default()).await;
-    assert_eq!(listed.result.names, ["extra", "max_list_len", "sleep_scale", "use_sim_time"]);
+    let expected = [
+        "diagnostic_updater.period",
+        "diagnostic_updater.use_fqn",
+        "extra",
+        "managed",
+        "max_list_len",
+        "sleep_scale",
+        "use_sim_time",
+    ];
+    assert_eq!(listed.result.names, expected);
 
     // ros2 param get: typed values; an undeclared name gets an empty answer.
     assert_eq!(

@@ -395,7 +395,7 @@ mod tests {
         assert!(set(&mut c, "arm_controller", "3").is_err());
         assert!(set(&mut c, "cameras", "[nope]").is_err());
         assert!(set(&mut c, "bogus", "1").is_err());
-        assert_eq!(c.parameters().len(), 17);
+        assert_eq!(c.parameters().len(), 18);
         let p = c.parameters();
         assert!(p.contains(&("service_mapping".to_string(), ParameterValue::String("cyclone".into()))));
     }
