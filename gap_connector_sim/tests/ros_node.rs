@@ -448,16 +448,16 @@ async fn managed_sim_node_publishes_only_while_active() {
 /// Runs a Python script of `tests/` with `<repo>/.deps/venv` against `domain`; its stdout as
 /// JSON lines.
 fn run_python_peer(script: &str, domain: u16, seconds: u32) -> Vec<serde_json::Value> {
+    run_python_peer_args(script, domain, &[&seconds.to_string()])
+}
+
+/// [`run_python_peer`] with the script's arguments after the domain.
+fn run_python_peer_args(script: &str, domain: u16, args: &[&str]) -> Vec<serde_json::Value> {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let python = root.join(".deps/venv/bin/python");
     assert!(python.exists(), "{} missing: run scripts/setup_python.sh", python.display());
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests").join(script);
-    let out = Command::new(&python)
-        .arg(&script)
-        .arg(domain.to_string())
-        .arg(seconds.to_string())
-        .output()
-        .expect("run python");
+    let out = Command::new(&python).arg(&script).arg(domain.to_string()).args(args).output().expect("run python");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "peer failed:\n{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
     stdout.lines().map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}"))).collect()
@@ -509,4 +509,19 @@ fn python_cyclonedds_peer_calls_tools_with_the_rmw_cyclonedds_mapping() {
         assert_eq!(c["segmentation"]["bytes"], 200_704, "{c}");
         assert_eq!(c["rgb"]["ndarray"], true, "{c}");
     }
+}
+
+/// The node name and namespace given by `__node` / `__ns` are what other DDS implementations
+/// see in `ros_discovery_info` (what `ros2 node list` reads): Cyclone DDS from Python decodes
+/// sim_node's entry.
+#[test]
+fn python_cyclonedds_peer_sees_node_names_in_ros_discovery_info() {
+    let lease = DomainLease::take();
+    let domain = lease.id;
+    let _sim = SimNode::start(domain, &["--ros-args", "-r", "__node:=left_arm_driver", "-r", "__ns:=/cell1"]);
+    let lines = run_python_peer_args("cyclonedds_discovery.py", domain, &["60", "left_arm_driver"]);
+    let node = lines.iter().find(|l| l["name"] == "left_arm_driver").unwrap_or_else(|| panic!("not seen: {lines:?}"));
+    assert_eq!(node["namespace"], "/cell1", "{node}");
+    assert!(node["writers"].as_u64().unwrap_or(0) >= 5, "its publishers are listed: {node}");
+    assert!(node["readers"].as_u64().unwrap_or(0) >= 1, "its service readers are listed: {node}");
 }
