@@ -36,6 +36,7 @@ pub mod lifecycle;
 pub mod managed_tools;
 pub mod node;
 pub mod params;
+pub mod qos_check;
 pub mod remote_tools;
 pub mod testing;
 pub mod tool_server;

@@ -36,6 +36,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::args::{ArgsError, RosArgs};
 use crate::params::{self, ParamDecl, SetRefusal};
+use crate::qos_check::{QosWatch, Side};
 
 /// Why a node or one of its entities could not be created.
 #[derive(Debug, thiserror::Error)]
@@ -214,6 +215,18 @@ impl NodeSettings {
 /// How many change batches [`GapNode::parameter_changes`] receivers may lag behind.
 const CHANGES_CAPACITY: usize = 64;
 
+/// How often discovery data is compared with the node's endpoints' QoS.
+const QOS_CHECK_PERIOD: Duration = Duration::from_secs(2);
+
+/// Reports QoS mismatches of the node's endpoints while it lives.
+async fn watch_qos(node: std::sync::Weak<Inner>) {
+    loop {
+        tokio::time::sleep(QOS_CHECK_PERIOD).await;
+        let Some(inner) = node.upgrade() else { return };
+        inner.qos_watch.check(&inner.context.domain_participant());
+    }
+}
+
 // Fields drop in order: the node (which tells its spinner to stop) before the context.
 struct Inner {
     node: Mutex<Node>,
@@ -227,6 +240,7 @@ struct Inner {
     decls: BTreeMap<String, ParamDecl>,
     changes: tokio::sync::broadcast::Sender<Vec<Parameter>>,
     param_services: Mutex<Option<tokio::task::JoinHandle<()>>>,
+    qos_watch: QosWatch,
 }
 
 impl Drop for Inner {
@@ -349,8 +363,10 @@ impl GapNode {
                 decls,
                 changes,
                 param_services: Mutex::new(None),
+                qos_watch: QosWatch::default(),
             }),
         };
+        runtime.spawn(watch_qos(Arc::downgrade(&gap_node.inner)));
         let services = ParamServices::new(&gap_node, settings.service_mapping)?;
         let task = runtime.spawn(services.serve(Arc::downgrade(&gap_node.inner)));
         *gap_node.inner.param_services.lock().unwrap_or_else(|p| p.into_inner()) = Some(task);
@@ -388,6 +404,12 @@ impl GapNode {
             sec: nanos.div_euclid(1_000_000_000) as i32,
             nanosec: nanos.rem_euclid(1_000_000_000) as u32,
         }
+    }
+
+    /// The QoS mismatches found so far between this node's publishers/subscriptions and
+    /// discovered remote endpoints (each is also logged once, as a warning).
+    pub fn qos_mismatches(&self) -> Vec<String> {
+        self.inner.qos_watch.reported()
     }
 
     /// Whether the parameter `use_sim_time` is true.
@@ -459,6 +481,7 @@ impl GapNode {
     /// A publisher of `T` on `name` (resolved and remapped).
     pub fn publisher<T: gap_msgs::Message>(&self, name: &str, qos: QosProfile) -> Result<Publisher<T>, NodeError> {
         let (topic, fq) = self.topic::<T>(name, &qos)?;
+        self.inner.qos_watch.add(&rustdds::TopicDescription::name(&topic), Side::Writer, &qos);
         self.lock().create_publisher(&topic, Some(qos)).map_err(|e| NodeError::Entity {
             what: "publisher",
             name: fq,
@@ -473,6 +496,7 @@ impl GapNode {
         qos: QosProfile,
     ) -> Result<Subscription<T>, NodeError> {
         let (topic, fq) = self.topic::<T>(name, &qos)?;
+        self.inner.qos_watch.add(&rustdds::TopicDescription::name(&topic), Side::Reader, &qos);
         self.lock().create_subscription(&topic, Some(qos)).map_err(|e| NodeError::Entity {
             what: "subscription",
             name: fq,

@@ -19,6 +19,7 @@ use gap_ros::node::GapNode;
 use gap_ros::remote_tools::{self, RemoteOptions};
 
 mod managed_node;
+mod qos_mismatch;
 
 /// The server process; killed when dropped.
 struct Server(Child);
