@@ -1,5 +1,6 @@
 //! `gap check`: what can run on this machine. Probes every bundle's `gap.requires` (GPU present,
-//! env vars set, weights present) and prints a table with the reason for every "no".
+//! env vars set, weights present) and prints a table (bundle, kind, tags, requirements) with the
+//! reason for every "no" (the vlm bundle without an endpoint or key, say).
 
 use std::path::Path;
 
@@ -15,7 +16,8 @@ pub fn gpu_present() -> bool {
 
 /// The table of `reg` against `probe`; the returned flag says whether every bundle is ready.
 pub fn report(reg: &SkillRegistry, probe: &Probe<'_>) -> (String, bool) {
-    let mut rows = vec![vec!["BUNDLE".to_string(), "KIND".into(), "REQUIRES".into(), "READY".into(), "WHY".into()]];
+    let mut rows =
+        vec![vec!["BUNDLE".to_string(), "KIND".into(), "TAGS".into(), "REQUIRES".into(), "READY".into(), "WHY".into()]];
     let mut all_ready = true;
     for b in reg.bundles() {
         let r = readiness(b, probe);
@@ -24,6 +26,7 @@ pub fn report(reg: &SkillRegistry, probe: &Probe<'_>) -> (String, bool) {
         rows.push(vec![
             b.name.clone(),
             b.kind.as_str().into(),
+            b.tags.join(","),
             requires_text(b),
             if r.ready { "yes" } else { "no" }.into(),
             why,
@@ -34,6 +37,7 @@ pub fn report(reg: &SkillRegistry, probe: &Probe<'_>) -> (String, bool) {
         rows.push(vec![
             f.name.clone(),
             f.kind.as_str().into(),
+            String::new(),
             "?".into(),
             "no".into(),
             "broken: see gap skills check".into(),

@@ -10,8 +10,10 @@ use gap_core::ToolRegistry;
 use gap_executor::cli::{self, AttachSim, RunArgs};
 
 mod check;
+mod install;
 mod launch;
 mod registry;
+mod scaffold;
 mod skills;
 #[cfg(feature = "sim")]
 mod sweep;
@@ -33,7 +35,7 @@ enum Command {
     /// Runs a workflow over many seeds of a simulator task family, in worker processes.
     #[cfg(feature = "sim")]
     Sweep(sweep::SweepArgs),
-    /// Lists, shows and checks the skill, tool and policy bundles of the registries.
+    /// Lists, shows, checks, creates and installs skill, tool and policy bundles.
     #[command(subcommand)]
     Skills(skills::SkillsCommand),
     /// Lists and shows the tools a run registers (simulator, bundles).
@@ -66,9 +68,11 @@ async fn skills_command(command: skills::SkillsCommand) -> u8 {
                 sim: tools::DEFAULT_SIM.into(),
                 no_sim: false,
                 tools: vec![],
-                registry: args.clone(),
+                registry: args.registry.clone(),
             };
-            tools::tool_registry(&source, attach_sim()).await
+            // Quietly: `skills::run` loads the registries again and prints their warnings.
+            let skills = gap_executor::skills::SkillRegistry::from_env(&args.registry.skills).ok();
+            tools::tool_registry(&source, skills.as_ref(), attach_sim()).await
         }
         _ => None,
     };

@@ -1,12 +1,14 @@
 //! `gap tools list|show`: the tools a run would have — the simulator's (as `--sim` registers
-//! them), `--tools` stdio bundles', and the catalog entries (`gap.tools`) of tool bundles.
+//! them), `--tools` stdio bundles', the in-process tool bundles' (geometry), and the catalog
+//! entries (`gap.tools`) of bundles that are not running (a stdio bundle such as vlm until it is
+//! started with `--tools DIR`). A bundle that cannot run here (a missing key, no GPU) says why.
 
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use gap_core::ToolRegistry;
+use gap_core::{Provider, ToolRegistry};
 use gap_executor::cli::{AttachSim, build_registry};
-use gap_executor::skills::SkillRegistry;
+use gap_executor::skills::{Probe, SkillBundle, SkillRegistry, readiness};
 
 use crate::skills::{RegistryArgs, load_registry};
 use crate::table;
@@ -47,14 +49,21 @@ struct Entry {
     description: String,
     tags: Vec<String>,
     provider: String,
+    /// Why the tool's bundle cannot run here, if it cannot.
+    note: String,
     schema: Option<serde_json::Value>,
 }
 
 /// The tool registry a `--sim` run would build (without the stdio bundles' processes left
-/// running); `None` after printing why it could not be built.
-pub async fn tool_registry(source: &ToolSourceArgs, attach: Option<AttachSim>) -> Option<Arc<ToolRegistry>> {
+/// running), with the in-process tool bundles of `skills`; `None` after printing why it could
+/// not be built.
+pub async fn tool_registry(
+    source: &ToolSourceArgs,
+    skills: Option<&SkillRegistry>,
+    attach: Option<AttachSim>,
+) -> Option<Arc<ToolRegistry>> {
     let sim = (!source.no_sim && attach.is_some()).then_some(source.sim.as_str());
-    match build_registry(sim, &source.tools, attach, ToolRegistry::new()).await {
+    match build_registry(sim, &source.tools, skills, attach, ToolRegistry::new()).await {
         Ok(setup) => {
             for b in &setup.bundles {
                 b.shutdown().await;
@@ -73,24 +82,53 @@ pub async fn tool_registry(source: &ToolSourceArgs, attach: Option<AttachSim>) -
     }
 }
 
-fn entries(tools: &ToolRegistry, skills: Option<&SkillRegistry>) -> Vec<Entry> {
+/// How a bundle's tools run: `in-process`, or its serving protocol.
+fn transport(b: &SkillBundle) -> &str {
+    b.gap.serving.as_ref().map_or("in-process", |s| s.protocol.as_str())
+}
+
+/// `not ready: <reasons>` for a bundle that cannot run here, else empty.
+fn note_for(b: &SkillBundle, probe: &Probe<'_>) -> String {
+    let r = readiness(b, probe);
+    if r.ready { String::new() } else { format!("not ready: {}", r.reasons.join("; ")) }
+}
+
+fn entries(tools: &ToolRegistry, skills: Option<&SkillRegistry>, probe: &Probe<'_>) -> Vec<Entry> {
+    let bundle = |name: &str| skills.and_then(|s| s.get(name));
     let mut out: Vec<Entry> = tools
         .descriptors()
-        .map(|d| Entry {
-            name: d.name.clone(),
-            description: d.description.clone(),
-            tags: d.tags.clone(),
-            provider: tools.provider(&d.name).map(ToString::to_string).unwrap_or_default(),
-            schema: Some(d.input_schema.clone()),
+        .map(|d| {
+            let provider = tools.provider(&d.name);
+            let owner = match provider {
+                Some(Provider::Bundle(n)) => bundle(n),
+                _ => None,
+            };
+            Entry {
+                name: d.name.clone(),
+                description: d.description.clone(),
+                tags: d.tags.clone(),
+                provider: match owner {
+                    Some(b) => format!("{} bundle '{}' ({})", b.kind.as_str(), b.name, transport(b)),
+                    None => provider.map(ToString::to_string).unwrap_or_default(),
+                },
+                note: owner.map(|b| note_for(b, probe)).unwrap_or_default(),
+                schema: Some(d.input_schema.clone()),
+            }
         })
         .collect();
     for b in skills.into_iter().flat_map(SkillRegistry::bundles) {
+        let how = match transport(b) {
+            "stdio-msgpack" => format!("catalog; start it with --tools {}", b.dir.display()),
+            "websocket" => "catalog; served by its policy server".to_string(),
+            _ => "catalog".to_string(),
+        };
         for (name, summary) in b.gap.tools.iter().filter(|(n, _)| !tools.contains(n)) {
             out.push(Entry {
                 name: name.clone(),
                 description: summary.clone(),
                 tags: b.tags.clone(),
-                provider: format!("{} bundle '{}' (catalog)", b.kind.as_str(), b.name),
+                provider: format!("{} bundle '{}' ({how})", b.kind.as_str(), b.name),
+                note: note_for(b, probe),
                 schema: None,
             });
         }
@@ -105,9 +143,11 @@ pub async fn run(command: ToolsCommand, attach: Option<AttachSim>) -> u8 {
         ToolsCommand::List(s) => (s, None),
         ToolsCommand::Show { name, source } => (source, Some(name.as_str())),
     };
-    let Some(tools) = tool_registry(source, attach).await else { return 1 };
     let skills = load_registry(&source.registry);
-    let all = entries(&tools, skills.as_ref());
+    let Some(tools) = tool_registry(source, skills.as_ref(), attach).await else { return 1 };
+    let env = |k: &str| std::env::var(k).ok();
+    let probe = Probe { gpu: crate::check::gpu_present(), env: &env };
+    let all = entries(&tools, skills.as_ref(), &probe);
     match name {
         None => list(&all),
         Some(name) => show(&all, name),
@@ -119,8 +159,8 @@ fn list(all: &[Entry]) -> u8 {
         eprintln!("error: no tools (no simulator attached and no tool bundles)");
         return 1;
     }
-    let mut rows = vec![vec!["NAME".to_string(), "TAGS".into(), "PROVIDER".into()]];
-    rows.extend(all.iter().map(|e| vec![e.name.clone(), e.tags.join(","), e.provider.clone()]));
+    let mut rows = vec![vec!["NAME".to_string(), "TAGS".into(), "PROVIDER".into(), "NOTE".into()]];
+    rows.extend(all.iter().map(|e| vec![e.name.clone(), e.tags.join(","), e.provider.clone(), e.note.clone()]));
     print!("{}", table::format(&rows));
     0
 }
@@ -138,6 +178,7 @@ fn show(all: &[Entry], name: &str) -> u8 {
         "description": e.description,
         "tags": e.tags,
         "provider": e.provider,
+        "note": e.note,
         "input_schema": e.schema,
     });
     match serde_json::to_string_pretty(&json) {

@@ -1,5 +1,5 @@
-//! Layering: ARCHITECTURE.md lists every crate of the workspace, and the core and the executor
-//! library depend on no connector, ROS or MuJoCo crate.
+//! Layering: ARCHITECTURE.md lists every crate of the workspace, and the core, the in-process
+//! tools and the executor library depend on no connector, ROS or MuJoCo crate.
 
 use std::path::Path;
 
@@ -46,7 +46,7 @@ fn architecture_table_lists_every_crate() {
 #[test]
 fn core_and_executor_do_not_depend_on_connectors_ros_or_mujoco() {
     let forbidden = ["gap_connector_sim", "gap_connector_real", "ros2-client", "rustdds", "mujoco-rs"];
-    for krate in ["gap_core", "gap_executor"] {
+    for krate in ["gap_core", "gap_tools", "gap_executor"] {
         for dep in required_deps(krate) {
             assert!(!forbidden.contains(&dep.as_str()), "{krate} must not depend on {dep}");
         }

@@ -14,6 +14,10 @@
 //!   bundle that dies mid-call fails that call with a clear error; the run never hangs on it.
 //!
 //! Tools register as `<bundle>.<func>` (a bare `func` from `list` gets the prefix).
+//!
+//! A tool bundle **without** `gap.serving` runs in process: its tools are Rust functions linked
+//! into gap (crate `gap_tools`), found by the bundle's name. [`register_in_process`] registers
+//! them for every such bundle a skill registry holds.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -122,6 +126,28 @@ pub fn read_manifest(dir: &Path) -> Result<BundleManifest, BundleError> {
         Some(_) => return Err(err("key 'gap.serving.env' must be a map of strings".into())),
     };
     Ok(BundleManifest { name, dir: dir.to_path_buf(), description, command, env, protocol })
+}
+
+/// Registers the in-process tools of every tool bundle of `skills` that declares no
+/// `gap.serving` and whose name has an implementation linked into this build
+/// ([`gap_tools::IN_PROCESS`]). A bundle whose tools are already registered (the same name
+/// loaded with `--tools`, say) is skipped. Returns the names of the bundles registered.
+pub fn register_in_process(
+    registry: &mut ToolRegistry,
+    skills: &crate::skills::SkillRegistry,
+) -> Result<Vec<String>, BundleError> {
+    let mut done = Vec::new();
+    for b in skills.bundles().filter(|b| b.kind == crate::skills::BundleKind::Tool && b.gap.serving.is_none()) {
+        let Some(implementation) = gap_tools::in_process(&b.name) else { continue };
+        if implementation.tools.iter().any(|t| registry.contains(t)) {
+            tracing::debug!("in-process bundle '{}' skipped: its tools are already registered", b.name);
+            continue;
+        }
+        (implementation.register)(registry)
+            .map_err(|source| BundleError::Registry { bundle: b.name.clone(), source })?;
+        done.push(b.name.clone());
+    }
+    Ok(done)
 }
 
 type Pending = Arc<Mutex<HashMap<u64, oneshot::Sender<Result<Value, ToolError>>>>>;

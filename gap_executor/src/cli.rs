@@ -13,7 +13,7 @@ use gap_core::world::WorldSource;
 use gap_core::{CancellationToken, ToolRegistry, Value, ValueMap};
 use indexmap::IndexMap;
 
-use crate::bundle::{StdioBundle, read_manifest};
+use crate::bundle::{StdioBundle, read_manifest, register_in_process};
 use crate::checkpoint::CheckpointMode;
 use crate::schedule::{Executor, ExecutorOptions, RunOutcome};
 use crate::skills::SkillRegistry;
@@ -227,16 +227,19 @@ pub struct Setup {
     pub ros: Option<gap_ros::node::GapNode>,
 }
 
-/// Builds the registry: the simulator (if `--sim`), every `--tools` bundle, then (with `--ros`)
-/// the tools of ROS 2 nodes that `wf` needs and the registry does not have yet.
+/// Builds the registry: the simulator (if `--sim`), every `--tools` bundle, the in-process tool
+/// bundles of `skills`, then (with `--ros`) the tools of ROS 2 nodes that `wf` needs and the
+/// registry does not have yet.
 pub async fn setup(
     args: &RunArgs,
     wf: &Workflow,
+    skills: Option<&SkillRegistry>,
     attach_sim: Option<AttachSim>,
     registry: ToolRegistry,
 ) -> Result<Setup, CliError> {
     #[cfg_attr(not(feature = "ros"), allow(unused_mut))]
-    let (mut registry, world, bundles) = local_tools(args.sim.as_deref(), &args.tools, attach_sim, registry).await?;
+    let (mut registry, world, bundles) =
+        local_tools(args.sim.as_deref(), &args.tools, skills, attach_sim, registry).await?;
     #[cfg(feature = "ros")]
     let ros = match args.ros {
         true => Some(ros_tools(args, wf, &mut registry).await?),
@@ -297,10 +300,12 @@ async fn ros_tools(
     Ok(node)
 }
 
-/// The simulator (if `--sim`) and every `--tools` bundle, registered into `registry`.
+/// The simulator (if `--sim`), every `--tools` bundle and the in-process tool bundles of
+/// `skills`, registered into `registry` in that order.
 async fn local_tools(
     sim: Option<&str>,
     tools: &[PathBuf],
+    skills: Option<&SkillRegistry>,
     attach_sim: Option<AttachSim>,
     mut registry: ToolRegistry,
 ) -> Result<(ToolRegistry, Option<Arc<dyn WorldSource>>, Vec<Arc<StdioBundle>>), CliError> {
@@ -322,18 +327,25 @@ async fn local_tools(
         bundle.register(&mut registry).map_err(|e| CliError::Failed(e.to_string()))?;
         bundles.push(bundle);
     }
+    if let Some(skills) = skills {
+        let names = register_in_process(&mut registry, skills).map_err(|e| CliError::Failed(e.to_string()))?;
+        if !names.is_empty() {
+            tracing::debug!("in-process tool bundles: {}", names.join(", "));
+        }
+    }
     Ok((registry, world, bundles))
 }
 
-/// The local part of [`setup`]: a `--sim` spec and `--tools` bundle directories (also used by
-/// `gap tools list`).
+/// The local part of [`setup`]: a `--sim` spec, `--tools` bundle directories and the in-process
+/// tool bundles of `skills` (also used by `gap tools list`).
 pub async fn build_registry(
     sim: Option<&str>,
     tools: &[PathBuf],
+    skills: Option<&SkillRegistry>,
     attach_sim: Option<AttachSim>,
     registry: ToolRegistry,
 ) -> Result<Setup, CliError> {
-    let (registry, world, bundles) = local_tools(sim, tools, attach_sim, registry).await?;
+    let (registry, world, bundles) = local_tools(sim, tools, skills, attach_sim, registry).await?;
     Ok(Setup {
         registry: Arc::new(registry),
         world,
@@ -368,7 +380,7 @@ async fn run_inner(args: &RunArgs, attach_sim: Option<AttachSim>, registry: Tool
     let mode: CheckpointMode = args.checkpoints.parse().map_err(CliError::Usage)?;
     let inputs = parse_inputs(&args.inputs)?;
     let (wf, skills) = load(args)?;
-    let setup = setup(args, &wf, attach_sim, registry).await?;
+    let setup = setup(args, &wf, skills.as_deref(), attach_sim, registry).await?;
     let code = if args.validate_only {
         validate_only(args, &wf, &setup, &inputs, skills.as_deref())
     } else {

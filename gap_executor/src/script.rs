@@ -201,25 +201,12 @@ fn apply_signature(
     ast: &AST,
     inputs: ValueMap,
 ) -> Result<(ValueMap, Vec<String>, Vec<String>), String> {
-    let Some(sig) = signature(engine, ast)? else {
+    let Some(sig) = signature(engine, ast)?.map(|v| Signature::from_value(&v)) else {
         return Ok((inputs, vec![], vec![]));
     };
-    let declared: Vec<String> =
-        sig.get("inputs").and_then(Value::as_map).map(|m| m.keys().cloned().collect()).unwrap_or_default();
-    let (kept, dropped): (ValueMap, ValueMap) = inputs.into_iter().partition(|(k, _)| declared.contains(k));
-    let required = sig
-        .get("outputs")
-        .and_then(Value::as_map)
-        .map(|m| {
-            m.iter()
-                .filter(|(_, spec)| match spec {
-                    Value::Map(s) => s.get("required").and_then(Value::as_bool).unwrap_or(true),
-                    _ => true,
-                })
-                .map(|(k, _)| k.clone())
-                .collect()
-        })
-        .unwrap_or_default();
+    let (kept, dropped): (ValueMap, ValueMap) =
+        inputs.into_iter().partition(|(k, _)| sig.variadic || sig.inputs.contains_key(k));
+    let required = sig.outputs.iter().filter(|(_, required)| **required).map(|(k, _)| k.clone()).collect();
     Ok((kept, dropped.into_keys().collect(), required))
 }
 
@@ -233,6 +220,72 @@ pub fn signature(engine: &Engine, ast: &AST) -> Result<Option<Value>, String> {
         .call_fn_with_options::<Dynamic>(rhai::CallFnOptions::new().eval_ast(false), &mut scope, ast, "signature", ())
         .map_err(|e| format!("signature() failed: {e}"))?;
     Ok(Some(from_dynamic(v)))
+}
+
+/// The key of a signature's inputs that accepts any other input (a variadic keyword parameter).
+pub const VARIADIC_INPUT: &str = "**";
+
+/// What a script's `fn signature()` declares, for the runtime and the validator (SK3, SK4).
+///
+/// An input or output spec is a type string (`"Se3Pose"`) or a map (`#{type: "str", required:
+/// false}`). Outputs are required unless their map says `required: false`. Inputs are required
+/// unless their map says `required: false` or has a `default`, or their type is optional
+/// (`"Optional[str]"`, `"str | None"`). An input named `"**"` accepts any input.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Signature {
+    /// Declared inputs and whether each is required (the variadic entry excluded).
+    pub inputs: indexmap::IndexMap<String, bool>,
+    /// Whether the signature declares `"**"`.
+    pub variadic: bool,
+    /// Declared outputs and whether each is required.
+    pub outputs: indexmap::IndexMap<String, bool>,
+}
+
+fn optional_type(ty: &str) -> bool {
+    let ty = ty.trim();
+    ty.starts_with("Optional[") || ty.split('|').skip(1).any(|part| part.trim() == "None")
+}
+
+impl Signature {
+    /// Reads the value `signature()` returned.
+    pub fn from_value(v: &Value) -> Signature {
+        let entries = |key: &str| v.get(key).and_then(Value::as_map).cloned().unwrap_or_default();
+        let mut sig = Signature::default();
+        for (name, spec) in entries("inputs") {
+            if name == VARIADIC_INPUT {
+                sig.variadic = true;
+                continue;
+            }
+            let required = match &spec {
+                Value::Map(m) => {
+                    m.get("required").and_then(Value::as_bool).unwrap_or(!m.contains_key("default"))
+                        && !m.get("type").and_then(Value::as_str).is_some_and(optional_type)
+                }
+                Value::Str(ty) => !optional_type(ty),
+                _ => true,
+            };
+            sig.inputs.insert(name, required);
+        }
+        for (name, spec) in entries("outputs") {
+            let required = match &spec {
+                Value::Map(m) => m.get("required").and_then(Value::as_bool).unwrap_or(true),
+                _ => true,
+            };
+            sig.outputs.insert(name, required);
+        }
+        sig
+    }
+}
+
+/// Compiles `file` and evaluates its `signature()`: `Ok(None)` when it declares none.
+pub fn read_signature(file: &Path) -> Result<Option<Signature>, String> {
+    let text = std::fs::read_to_string(file).map_err(|e| format!("cannot read {}: {e}", file.display()))?;
+    let engine = sandboxed_engine(ScriptLimits::default());
+    let ast = engine.compile(&text).map_err(|e| {
+        let line = e.position().line().map(|l| format!(":{l}")).unwrap_or_default();
+        format!("{}{line}: {}", file.display(), e.0)
+    })?;
+    Ok(signature(&engine, &ast)?.map(|v| Signature::from_value(&v)))
 }
 
 fn map_eval_error(mut err: EvalAltResult, file: &str) -> ExecError {
@@ -389,4 +442,47 @@ pub async fn run_script_file(
     })
     .await
     .map_err(|e| ExecError::pipeline(format!("script task panicked: {e}")))?
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn signature_required_optional_and_variadic_inputs() {
+        let v = Value::from(serde_json::json!({
+            "inputs": {
+                "obb": "OrientedBoundingBox",
+                "camera": "Optional[str]",
+                "target": "str | None",
+                "speed": {"type": "float", "default": 0.1},
+                "mode": {"type": "str", "required": false},
+                "hand": {"type": "Se3Pose"},
+                "**": "Any"
+            },
+            "outputs": {"pose": "Se3Pose", "debug": {"type": "dict", "required": false}}
+        }));
+        let sig = Signature::from_value(&v);
+        let required: Vec<&str> = sig.inputs.iter().filter(|(_, r)| **r).map(|(k, _)| k.as_str()).collect();
+        assert_eq!(required, ["obb", "hand"]);
+        assert_eq!(sig.inputs.len(), 6, "the variadic entry is not an input");
+        assert!(sig.variadic);
+        assert_eq!(sig.outputs.get("pose"), Some(&true));
+        assert_eq!(sig.outputs.get("debug"), Some(&false));
+        assert_eq!(Signature::from_value(&Value::Null), Signature::default());
+    }
+
+    #[test]
+    fn read_signature_of_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("s.rhai");
+        std::fs::write(&file, "fn signature() { #{inputs: #{a: \"int\"}} }\nfn run(ctx, inputs) { #{} }\n").unwrap();
+        let sig = read_signature(&file).unwrap().unwrap();
+        assert_eq!(sig.inputs.get("a"), Some(&true));
+        std::fs::write(&file, "fn run(ctx, inputs) { #{} }\n").unwrap();
+        assert_eq!(read_signature(&file).unwrap(), None);
+        std::fs::write(&file, "fn signature() { #{ \n").unwrap();
+        assert!(read_signature(&file).unwrap_err().contains("s.rhai"));
+        assert!(read_signature(&dir.path().join("missing.rhai")).unwrap_err().contains("cannot read"));
+    }
 }

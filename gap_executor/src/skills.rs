@@ -44,6 +44,11 @@ impl BundleKind {
         }
     }
 
+    /// `skill`, `tool` or `policy`.
+    pub fn parse(text: &str) -> Option<BundleKind> {
+        BundleKind::ALL.into_iter().find(|k| k.as_str() == text)
+    }
+
     /// The bundle root folder of this kind.
     pub fn folder(self) -> &'static str {
         match self {

@@ -2,8 +2,9 @@
 //!
 //! [`validate`] returns every [`Issue`] it finds; the executor refuses to run a workflow with any
 //! error and logs the warnings. Rule codes: `W*` workflow level, `S*` subgraph level, `T*` tool
-//! arguments against the registry's schemas, `R*` scripts, `K*` skill references; `SK1` checks
-//! exits against a skill bundle's contract. `docs/validation.md` lists them all.
+//! arguments against the registry's schemas, `R*` scripts, `K*` skill references; `SK1`–`SK4`
+//! check a subgraph against its skill bundle's contract (exits, canonical scripts and their
+//! signatures). `docs/validation.md` lists them all.
 
 use std::collections::{HashMap, HashSet, VecDeque};
 
@@ -11,8 +12,9 @@ use gap_core::ToolRegistry;
 use gap_core::types::is_known_type;
 
 use crate::issue::{Issue, Issues};
+use crate::script::{Signature, read_signature};
 use crate::skills::refs::skill_ref;
-use crate::skills::{BundleKind, SkillRegistry};
+use crate::skills::{BundleKind, SkillBundle, SkillRegistry};
 use crate::workflow::{Input, NodeKind, Scope, SubgraphDef, Workflow};
 
 /// What the validator may consult besides the workflow.
@@ -24,7 +26,7 @@ pub struct ValidationContext<'a> {
     pub initial_inputs: &'a [String],
     /// Whether to compile scripts and check their entry points (R1–R3).
     pub check_scripts: bool,
-    /// Bundles for `skill:` references (K1) and the skill contracts (S4, SK1).
+    /// Bundles for `skill:` references (K1) and the skill contracts (S4, SK1–SK4).
     pub skills: Option<&'a SkillRegistry>,
 }
 
@@ -439,6 +441,9 @@ impl<'a> Validator<'a> {
         self.tool_rules(scope, &prefix);
         self.streaming_contract_rule(scope, &prefix);
         self.skill_exit_rule(&prefix, sg);
+        if let Some(bundle) = self.cx.skills.and_then(|s| s.get(&sg.skill)) {
+            self.issues.extend(canonical_script_issues(&prefix, sg, bundle));
+        }
     }
 
     /// S5 (and the top-level analogue): every `$ref` head is a node of the scope or `in.<input>`.
@@ -581,4 +586,116 @@ impl<'a> Validator<'a> {
             }
         }
     }
+}
+
+/// The file name of a script path (`scripts/plan.rhai` → `plan.rhai`).
+fn file_name(path: &str) -> &str {
+    path.rsplit(['/', '\\']).next().unwrap_or(path)
+}
+
+/// SK2–SK4 for subgraph `sg` (paths under `prefix`) against the canonical scripts of `bundle`:
+///
+/// - SK2: when the bundle declares `canonical_scripts`, some script or router node runs one of
+///   them (matched by file name);
+/// - SK3: a node that runs a canonical script binds every required input of the script's
+///   `signature()` and no input it does not declare (unless it declares `"**"`);
+/// - SK4: an output bound to `<canonical node>.<field>` names an output the signature declares.
+///
+/// A canonical script without `signature()` has no contract to check; one whose signature
+/// cannot be read is a warning. Also used by `gap skills check` on a bundle's own subgraph.
+pub fn canonical_script_issues(prefix: &str, sg: &SubgraphDef, bundle: &SkillBundle) -> Vec<Issue> {
+    let canonical = &bundle.gap.canonical_scripts;
+    let mut issues = Vec::new();
+    if canonical.is_empty() {
+        return issues;
+    }
+    let scripts: Vec<(&str, &str)> = sg
+        .scope
+        .nodes
+        .iter()
+        .filter_map(|(n, node)| match &node.kind {
+            NodeKind::Script { script } | NodeKind::Router { script } => Some((n.as_str(), script.as_str())),
+            _ => None,
+        })
+        .collect();
+    let canonical_of = |script: &str| canonical.iter().find(|(_, path)| file_name(path) == file_name(script));
+    if !scripts.iter().any(|(_, script)| canonical_of(script).is_some()) {
+        let names: Vec<&str> = canonical.iter().map(|(_, p)| file_name(p)).collect();
+        issues.push(Issue::error(
+            "SK2",
+            format!("{prefix}skill"),
+            format!(
+                "skill '{}' declares canonical_scripts ({}), but no script node of this subgraph runs one; run one of them, or set \"skill\": \"generic\"",
+                bundle.name,
+                names.join(", ")
+            ),
+        ));
+        return issues;
+    }
+    let mut signatures: HashMap<&str, Option<Signature>> = HashMap::new();
+    for (n, script) in &scripts {
+        let Some((logical, path)) = canonical_of(script) else { continue };
+        if signatures.contains_key(path.as_str()) {
+            continue;
+        }
+        let sig = read_signature(&bundle.dir.join(path)).unwrap_or_else(|why| {
+            issues.push(Issue::warning(
+                "SK3",
+                format!("{prefix}nodes.{n}.script"),
+                format!("the signature of skill '{}' canonical script '{logical}' cannot be read: {why}", bundle.name),
+            ));
+            None
+        });
+        signatures.insert(path.as_str(), sig);
+    }
+    // (node, logical name, signature) of every node that runs a canonical script with a contract.
+    let contracts: Vec<(&str, &str, &Signature)> = scripts
+        .iter()
+        .filter_map(|(n, script)| {
+            let (logical, path) = canonical_of(script)?;
+            let sig = signatures.get(path.as_str())?.as_ref()?;
+            Some((*n, logical.as_str(), sig))
+        })
+        .collect();
+    for (n, logical, sig) in &contracts {
+        let Some(node) = sg.scope.nodes.get(*n) else { continue };
+        let path = format!("{prefix}nodes.{n}.inputs");
+        let declared = sig.inputs.keys().map(String::as_str).collect::<Vec<_>>().join(", ");
+        if !sig.variadic {
+            for key in node.inputs.keys().filter(|k| !sig.inputs.contains_key(*k)) {
+                let hint = gap_core::tool::closest(key, sig.inputs.keys().map(String::as_str))
+                    .map(|s| format!(" (did you mean '{s}'?)"))
+                    .unwrap_or_default();
+                issues.push(Issue::error(
+                    "SK3",
+                    &path,
+                    format!("canonical script '{logical}' takes no input '{key}'{hint}; it declares: {declared}"),
+                ));
+            }
+        }
+        for (input, _) in sig.inputs.iter().filter(|(k, required)| **required && !node.inputs.contains_key(*k)) {
+            issues.push(Issue::error(
+                "SK3",
+                &path,
+                format!("canonical script '{logical}' requires input '{input}', which node '{n}' does not bind"),
+            ));
+        }
+    }
+    for (out, r) in &sg.outputs {
+        let Some((_, logical, sig)) = contracts.iter().find(|(n, _, _)| *n == r.head) else { continue };
+        let Some(field) = r.first_key() else { continue };
+        if sig.outputs.is_empty() || sig.outputs.contains_key(field) {
+            continue;
+        }
+        let returned = sig.outputs.keys().map(String::as_str).collect::<Vec<_>>().join(", ");
+        issues.push(Issue::error(
+            "SK4",
+            format!("{prefix}outputs.{out}"),
+            format!(
+                "output '{out}' binds '{}', but canonical script '{logical}' returns no field '{field}'; it returns: {returned}",
+                r.raw
+            ),
+        ));
+    }
+    issues
 }

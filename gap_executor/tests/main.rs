@@ -12,6 +12,7 @@ mod examples_validate;
 mod executor_semantics;
 #[cfg(feature = "ros")]
 mod ros_runs;
+mod shipped_bundles;
 mod skill_refs;
 mod skill_scripts;
 mod trace_layout;

@@ -3,14 +3,16 @@
 //! `invalid/` holds one workflow per rule variant: each breaks exactly one rule, so loading and
 //! validating it reports that code (possibly several times) and no other error. `valid/` holds the
 //! spec's examples (§11–§13, scripts translated to Rhai) and the minimal workflow every invalid
-//! entry is a mutation of, each as `workflow.json` and `workflow.yaml`. `docs/validation.md`
-//! documents every code.
+//! entry is a mutation of, each as `workflow.json` and `workflow.yaml`. `registry/` is the skill
+//! registry the corpus is validated with (the `SK2`–`SK4` entries break the contract of its
+//! `corpus-greeting` bundle). `docs/validation.md` documents every code.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use gap_core::{FnTool, Provider, Tool, ToolDescriptor, ToolRegistry, Value};
+use gap_executor::skills::{Layer, RegistryRoot, SkillRegistry};
 use gap_executor::validate::{ValidationContext, validate};
 use gap_executor::workflow::{Workflow, load_path, load_text};
 use gap_executor::{Issue, Issues};
@@ -104,8 +106,16 @@ fn registry() -> ToolRegistry {
     r
 }
 
-fn context(registry: &ToolRegistry) -> ValidationContext<'_> {
-    ValidationContext { registry: Some(registry), initial_inputs: &[], check_scripts: true, skills: None }
+/// The corpus's skill registry (`tests/validation/registry`).
+fn skills() -> SkillRegistry {
+    let root = RegistryRoot { name: "corpus".into(), path: corpus().join("registry"), layer: Layer::Flag };
+    let reg = SkillRegistry::load(vec![root]);
+    assert!(reg.failures.is_empty() && reg.get("corpus-greeting").is_some(), "{:?}", reg.failures);
+    reg
+}
+
+fn context<'a>(registry: &'a ToolRegistry, skills: &'a SkillRegistry) -> ValidationContext<'a> {
+    ValidationContext { registry: Some(registry), initial_inputs: &[], check_scripts: true, skills: Some(skills) }
 }
 
 /// Loads and validates: the loader's issues when it refuses the text, else the validator's.
@@ -123,12 +133,12 @@ fn check_file(file: &Path, cx: ValidationContext<'_>) -> Issues {
     }
 }
 
-/// Every rule code the loader and validator emit without a skill registry. S4, SK1 and K2 need
-/// one and are tested in `skill_refs.rs`; SK2–SK4 are not implemented.
-const ALL_CODES: [&str; 38] = [
+/// Every rule code with a corpus entry. S4, SK1 and K2 are tested in `skill_refs.rs` (they
+/// need skill references or bundles of their own).
+const ALL_CODES: [&str; 41] = [
     "L1", "L2", "L3", "L4", "L5", "L6", "L7", "L8", "L9", "W1", "W2", "W3", "W4", "W5", "W6", "W7", "W8", "W9", "W10",
     "S1", "S2", "S3", "S5", "S6", "S7", "S8", "S9", "S10", "S11", "S12", "S13", "S14", "T1", "T2", "R1", "R2", "R3",
-    "K1",
+    "K1", "SK2", "SK3", "SK4",
 ];
 
 /// `(file under invalid/, code, path of the issue)`. An empty path is the file itself.
@@ -237,6 +247,10 @@ const CASES: &[(&str, &str, &str)] = &[
     ("R2_syntax_error.json", "R2", "subgraphs.work_sg.nodes.step.script"),
     ("R3_no_run.json", "R3", "subgraphs.work_sg.nodes.step.script"),
     ("R3_run_wrong_arity.json", "R3", "subgraphs.work_sg.nodes.step.script"),
+    ("SK2_no_canonical_script.json", "SK2", "subgraphs.work_sg.skill"),
+    ("SK3_unknown_input.json", "SK3", "subgraphs.work_sg.nodes.greet.inputs"),
+    ("SK3_missing_required_input.json", "SK3", "subgraphs.work_sg.nodes.greet.inputs"),
+    ("SK4_unknown_output_field.json", "SK4", "subgraphs.work_sg.outputs.greeting"),
 ];
 
 /// Codes that cannot be provoked alone: without an edge out of START nothing inside the subgraph
@@ -254,11 +268,12 @@ fn line_form(issue: &Issue) -> Result<(), String> {
     if line.contains('\n') {
         return fail("more than one line");
     }
-    let code_ok = issue.code.len() >= 2
-        && issue.code.as_bytes()[0].is_ascii_uppercase()
-        && issue.code[1..].bytes().all(|b| b.is_ascii_digit());
+    let letters = issue.code.bytes().take_while(u8::is_ascii_uppercase).count();
+    let code_ok = (1..=2).contains(&letters)
+        && issue.code.len() > letters
+        && issue.code[letters..].bytes().all(|b| b.is_ascii_digit());
     if !code_ok {
-        return fail("code is not a letter and a number");
+        return fail("code is not one or two letters and a number");
     }
     let tag = if issue.is_error() { "" } else { " (warning)" };
     let Some(rest) = line.strip_prefix(&format!("{}{tag} ", issue.code)) else {
@@ -311,11 +326,12 @@ fn case_problem(file: &str, code: &str, path: &str, issues: &Issues) -> Option<S
 #[test]
 fn every_corpus_entry_reports_exactly_its_code() {
     let registry = registry();
+    let skills = skills();
     let dir = corpus().join("invalid");
     let problems: Vec<String> = CASES
         .iter()
         .filter_map(|(file, code, path)| {
-            let issues = check_file(&dir.join(file), context(&registry));
+            let issues = check_file(&dir.join(file), context(&registry, &skills));
             case_problem(file, code, path, &issues)
         })
         .collect();
@@ -340,7 +356,6 @@ fn the_corpus_covers_every_code_and_lists_every_file() {
     let covered: BTreeSet<&str> = CASES.iter().map(|(_, c, _)| *c).collect();
     let all: BTreeSet<&str> = ALL_CODES.into_iter().collect();
     assert_eq!(covered, all, "every rule code has a corpus entry");
-    assert!(!covered.contains("S4"), "S4 is not implemented");
 }
 
 fn valid_dirs() -> Vec<PathBuf> {
@@ -356,6 +371,7 @@ fn valid_dirs() -> Vec<PathBuf> {
 #[test]
 fn valid_workflows_have_no_issues_in_json_and_yaml() {
     let registry = registry();
+    let skills = skills();
     let dirs = valid_dirs();
     assert_eq!(dirs.len(), 4, "minimal plus the spec's three examples: {dirs:?}");
     for dir in dirs {
@@ -364,7 +380,7 @@ fn valid_workflows_have_no_issues_in_json_and_yaml() {
             let file = dir.join(name);
             let wf: Workflow =
                 load_path(&file, &IndexMap::new()).unwrap_or_else(|e| panic!("{}:\n{e}", file.display()));
-            let issues = validate(&wf, context(&registry));
+            let issues = validate(&wf, context(&registry, &skills));
             assert!(issues.0.is_empty(), "{}: expected no issues (not even warnings):\n{issues}", file.display());
             let bare = validate(&wf, ValidationContext::default());
             assert!(!bare.has_errors(), "{}: without a registry:\n{bare}", file.display());
@@ -410,7 +426,8 @@ fn five_validator_problems_are_all_reported() {
     sg["edges"].as_array_mut().expect("edges").push(json!(["move", "END"]));
 
     let registry = registry();
-    let issues = check_text(&wf.to_string(), false, &corpus(), context(&registry));
+    let skills = skills();
+    let issues = check_text(&wf.to_string(), false, &corpus(), context(&registry, &skills));
     let got = codes(issues.errors());
     assert_eq!(got, BTreeSet::from(["W3", "S5", "S9", "S14", "T1"]), "\n{issues}");
     for issue in &issues.0 {
@@ -447,7 +464,7 @@ fn placeholders_filled_with_set_values_load() {
     let values: IndexMap<String, String> = [("greeting".to_string(), "hi".to_string())].into_iter().collect();
     let wf = load_text(&text, false, corpus(), &values).expect("filled placeholders load");
     let registry = registry();
-    let issues = validate(&wf, context(&registry));
+    let issues = validate(&wf, context(&registry, &skills()));
     assert!(issues.0.is_empty(), "\n{issues}");
 }
 
@@ -487,7 +504,7 @@ fn r2_accepts_every_script_the_runtime_compiles() {
     let mut wf = minimal();
     wf["subgraphs"]["work_sg"]["nodes"]["step"] = json!({"type": "script", "script": "scripts/deep.rhai"});
     let registry = registry();
-    let issues = check_text(&wf.to_string(), false, dir.path(), context(&registry));
+    let issues = check_text(&wf.to_string(), false, dir.path(), context(&registry, &skills()));
     assert!(issues.0.is_empty(), "\n{issues}");
 }
 
@@ -830,7 +847,7 @@ mod no_panics {
             let issues = match load_text(&text, is_yaml, dir.clone(), &values) {
                 Ok(wf) => {
                     validate(&wf, ValidationContext::default());
-                    validate(&wf, context(&registry))
+                    validate(&wf, context(&registry, &skills()))
                 }
                 Err(issues) => issues,
             };

@@ -126,6 +126,31 @@ pub fn read_bundle(dir: &Path, kind: BundleKind) -> Result<SkillBundle, SkillErr
     parse_bundle(&text, dir, kind)
 }
 
+/// The kind of a bundle directory that may sit outside a registry (`gap skills check DIR`,
+/// `gap skills install`): its parent folder when that is `skills/`, `tools/` or `policies/`,
+/// else the frontmatter's `kind` key.
+pub fn kind_of_dir(dir: &Path) -> Result<BundleKind, SkillError> {
+    let parent = dir.parent().and_then(Path::file_name).and_then(|n| n.to_str()).unwrap_or_default();
+    if let Some(kind) = BundleKind::ALL.into_iter().find(|k| k.folder() == parent) {
+        return Ok(kind);
+    }
+    let file = dir.join("SKILL.md");
+    let text = std::fs::read_to_string(&file)
+        .map_err(|e| SkillError::File { file: file.clone(), message: format!("cannot read: {e}") })?;
+    let p = Parser { file: file.clone() };
+    let (front, _) = split_frontmatter(&text).map_err(|m| p.file_err(m))?;
+    let yaml: J = serde_yaml_ng::from_str(front).map_err(|e| p.file_err(format!("invalid YAML frontmatter: {e}")))?;
+    match yaml.get("kind") {
+        Some(J::String(k)) => BundleKind::parse(k)
+            .ok_or_else(|| p.key_err("kind", format!("'{k}' is not one of skill, tool, policy"))),
+        Some(_) => Err(p.key_err("kind", "must be a string (skill, tool or policy)")),
+        None => Err(p.key_err(
+            "kind",
+            "is needed for a bundle outside a registry: add 'kind: skill|tool|policy', or put the directory under skills/, tools/ or policies/",
+        )),
+    }
+}
+
 /// Parses the text of `<dir>/SKILL.md`.
 pub fn parse_bundle(text: &str, dir: &Path, kind: BundleKind) -> Result<SkillBundle, SkillError> {
     let p = Parser { file: dir.join("SKILL.md") };

@@ -22,7 +22,7 @@ fn settings() {
 
 fn signature() {
     #{
-        inputs: #{obb: "OrientedBoundingBox", hand: "Se3Pose", target: "str", camera: "str"},
+        inputs: #{obb: "OrientedBoundingBox", hand: "Se3Pose", target: "Optional[str]", camera: "Optional[str]"},
         outputs: #{pregrasp_pose: "Se3Pose", grasp_pose: "Se3Pose", lift_pose: "Se3Pose",
                    yaw: "float", grasp_z: "float", source: "str"}
     }
