@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <depend>gap_core</depend>
+  <depend>gap_tools</depend>
   <depend>gap_connector_sim</depend>
   <depend>gap_ros</depend>
 
