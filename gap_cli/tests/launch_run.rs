@@ -257,16 +257,17 @@ fn respawn_and_on_exit_shutdown() {
 /// The workspace's own binary `bin` of crate `krate`, built by cargo if this test run has
 /// not built it (a `cargo nextest run -p gap_cli` builds only gap's binaries).
 fn workspace_binary(krate: &str, bin: &str) -> PathBuf {
-    workspace_binary_with(krate, bin, &[])
+    workspace_binary_with(krate, bin, &[], |_| true)
 }
 
-/// [`workspace_binary`] built with `features` (cargo is asked every time, so a binary built
-/// without them is rebuilt; when it is up to date that takes a moment).
-fn workspace_binary_with(krate: &str, bin: &str, features: &[&str]) -> PathBuf {
+/// [`workspace_binary`] built with `features` when `has_them` says the binary there lacks them.
+/// Building only when needed matters: other tests run binaries of the same target directory
+/// meanwhile, and a rebuild would replace them under their feet.
+fn workspace_binary_with(krate: &str, bin: &str, features: &[&str], has_them: fn(&Path) -> bool) -> PathBuf {
     let gap = Path::new(env!("CARGO_BIN_EXE_gap"));
     let profile_dir = gap.parent().unwrap();
     let path = profile_dir.join(bin);
-    if !path.is_file() || !features.is_empty() {
+    if !path.is_file() || !has_them(&path) {
         let target = profile_dir.parent().unwrap();
         let mut build = Command::new(env!("CARGO"));
         build.args(["build", "-p", krate, "--bin", bin]).env("CARGO_TARGET_DIR", target).current_dir(repo());
@@ -308,13 +309,22 @@ fn sim_launch_runs_sim_node() {
     assert!(!alive(pid));
 }
 
+/// Whether `run_graph` was built with the `ros` feature (without it, `--ros` is refused before
+/// anything is loaded).
+fn run_graph_has_ros(run_graph: &Path) -> bool {
+    Command::new(run_graph)
+        .args(["/nonexistent", "--ros", "--validate-only"])
+        .output()
+        .is_ok_and(|o| !String::from_utf8_lossy(&o.stderr).contains("this build has none"))
+}
+
 /// The two-process run: `gap launch launch_yaml/sim_pick_place.launch.yaml` starts
 /// `sim_node` and `run_graph --ros`; the graph finds every tool on DDS, the simulator confirms
 /// the task is done, and the launch ends (with both processes) when the run does.
 #[test]
 fn sim_pick_place_launch_completes_the_task() {
     let sim_node = workspace_binary("gap_connector_sim", "sim_node");
-    workspace_binary_with("gap_executor", "run_graph", &["ros"]);
+    workspace_binary_with("gap_executor", "run_graph", &["ros"], run_graph_has_ros);
     let target = sim_node.parent().unwrap().parent().unwrap().to_str().unwrap().to_string();
     let lease = gap_ros::testing::DomainLease::take();
     let domain = lease.env_value();
@@ -340,7 +350,7 @@ fn sim_pick_place_launch_completes_the_task() {
 fn real_connector_launch_completes_the_task() {
     let sim_node = workspace_binary("gap_connector_sim", "sim_node");
     workspace_binary("gap_connector_real", "real_connector_node");
-    workspace_binary_with("gap_executor", "run_graph", &["ros"]);
+    workspace_binary_with("gap_executor", "run_graph", &["ros"], run_graph_has_ros);
     let target = sim_node.parent().unwrap().parent().unwrap().to_str().unwrap().to_string();
     let lease = gap_ros::testing::DomainLease::take();
     let domain = lease.env_value();

@@ -197,11 +197,18 @@ async fn managed_tool_server_follows_the_lifecycle() {
     assert!(!call::<ChangeState>(&lc.change, refused("activate", 0), true).await.success);
     assert!(!call::<ChangeState>(&lc.change, refused("", lm::Transition::TRANSITION_ACTIVATE), false).await.success);
     assert_eq!(lc.state().await, (1, "unconfigured".into()));
-    let logged = log.lock().unwrap().iter().any(|l| {
-        l.contains("unable to start transition 'activate' from current state 'unconfigured'")
-            && l.contains("available: configure [1], shutdown [5]")
-    });
-    assert!(logged, "no log line for the refused transition");
+    // The server's stderr is read by another thread: give the line a moment to arrive.
+    let refusal_logged = || {
+        log.lock().unwrap().iter().any(|l| {
+            l.contains("unable to start transition 'activate' from current state 'unconfigured'")
+                && l.contains("available: configure [1], shutdown [5]")
+        })
+    };
+    let deadline = std::time::Instant::now() + PATIENCE;
+    while !refusal_logged() && std::time::Instant::now() < deadline {
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert!(refusal_logged(), "no log line for the refused transition");
 
     // No tools before activation: a call finds no server.
     let add_info = ToolInfo {
