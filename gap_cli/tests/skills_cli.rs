@@ -29,7 +29,8 @@ fn bundle(root: &Path, kind: &str, name: &str, front: &str) {
     std::fs::write(dir.join("SKILL.md"), format!("---\nname: {name}\n{front}---\nBody.\n")).unwrap();
 }
 
-const SHIPPED: [&str; 4] = ["perceiving-objects", "grasping-top-down", "transporting-objects", "placing-in-container"];
+const SHIPPED: [&str; 5] =
+    ["perceiving-objects", "perceiving-next-item", "grasping-top-down", "transporting-objects", "placing-in-container"];
 
 #[test]
 fn skills_list_shows_the_shipped_bundles() {

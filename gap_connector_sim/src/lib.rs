@@ -3,7 +3,8 @@
 //! A Franka Panda-class arm (real Panda kinematics from `assets/panda.urdf`, primitive geometry,
 //! gravity-compensated joint servos and a parallel gripper) stands at a table with a basket and
 //! ten grocery objects. Seeded task families (`tabletop/pick_place`, `tabletop/posvar`,
-//! `tabletop/distractors`, `tabletop/basket_swap`) place the objects; two cameras
+//! `tabletop/distractors`, `tabletop/basket_swap`, and `tabletop/clean_table` with three objects
+//! that all go into the basket) place the objects; two cameras
 //! (`agentview`, `robot0_eye_in_hand`) render RGB, depth and segmentation offscreen on EGL.
 //!
 //! The main type is [`Sim`]:

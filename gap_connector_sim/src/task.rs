@@ -17,12 +17,20 @@ pub enum TaskFamily {
     Distractors,
     /// `tabletop/basket_swap`: the basket on the other side of the table.
     BasketSwap,
+    /// `tabletop/clean_table`: three objects at random positions, every one of them to go into
+    /// the basket.
+    CleanTable,
 }
 
 impl TaskFamily {
     /// All families.
-    pub const ALL: [TaskFamily; 4] =
-        [TaskFamily::PickPlace, TaskFamily::PositionVariation, TaskFamily::Distractors, TaskFamily::BasketSwap];
+    pub const ALL: [TaskFamily; 5] = [
+        TaskFamily::PickPlace,
+        TaskFamily::PositionVariation,
+        TaskFamily::Distractors,
+        TaskFamily::BasketSwap,
+        TaskFamily::CleanTable,
+    ];
 
     /// Canonical name, e.g. `tabletop/pick_place`.
     pub fn name(self) -> &'static str {
@@ -31,6 +39,7 @@ impl TaskFamily {
             TaskFamily::PositionVariation => "tabletop/posvar",
             TaskFamily::Distractors => "tabletop/distractors",
             TaskFamily::BasketSwap => "tabletop/basket_swap",
+            TaskFamily::CleanTable => "tabletop/clean_table",
         }
     }
 
@@ -42,7 +51,8 @@ impl TaskFamily {
         })
     }
 
-    /// Number of task ids (one per target object).
+    /// Number of task ids (one per target object; for `clean_table`, one per object set, named
+    /// after its first object).
     pub fn task_count(self) -> usize {
         OBJECTS.len()
     }
@@ -70,8 +80,11 @@ pub struct TaskSpec {
     pub task_id: usize,
     /// Seed.
     pub seed: u64,
-    /// Target object body name.
+    /// Target object body name (for `clean_table`, the first of [`TaskSpec::targets`]).
     pub target: &'static str,
+    /// Every object that must end up in the basket: `[target]`, or for `clean_table` all
+    /// three objects on the table.
+    pub targets: Vec<&'static str>,
     /// Natural-language instruction.
     pub instruction: String,
     /// Objects on the table; the others are parked out of view.
@@ -84,6 +97,10 @@ pub struct TaskSpec {
 const SLOTS: [[f64; 2]; 5] = [[0.42, -0.22], [0.42, -0.02], [0.56, -0.12], [0.66, -0.27], [0.64, 0.03]];
 /// Basket centre for the default layout.
 const BASKET_LEFT: [f64; 2] = [0.55, 0.28];
+/// Objects on the table in `clean_table`.
+pub const CLEAN_TABLE_OBJECTS: usize = 3;
+/// Instruction of `clean_table`.
+pub const CLEAN_TABLE_INSTRUCTION: &str = "put every object on the table into the basket";
 
 fn pretty(name: &str) -> String {
     name.replace('_', " ")
@@ -101,6 +118,7 @@ pub fn generate(family: TaskFamily, task_id: usize, seed: u64) -> Result<TaskSpe
     let target = OBJECTS[task_id];
     let n_on_table = match family {
         TaskFamily::Distractors => 8,
+        TaskFamily::CleanTable => CLEAN_TABLE_OBJECTS,
         _ => 5,
     };
     let objects: Vec<ObjectSpec> = (0..n_on_table).map(|k| OBJECTS[(task_id + k * 3) % OBJECTS.len()]).collect();
@@ -131,18 +149,26 @@ pub fn generate(family: TaskFamily, task_id: usize, seed: u64) -> Result<TaskSpe
             } else {
                 ((0.36, 0.68), (-0.32, 0.10), 0.03)
             };
-            random_layout(&mut rng, &objects, xr, yr, clearance, basket_xy)
+            random_layout(&mut rng, &objects, xr, yr, clearance, 1, basket_xy)
+        }
+        TaskFamily::CleanTable => {
+            // Every object is a target, so every one gets the room for the fingers; a layout
+            // that cannot fit all three (never seen; tested over many seeds) is drawn again.
+            let mut layout = Vec::new();
+            for _ in 0..100 {
+                layout = random_layout(&mut rng, &objects, (0.36, 0.68), (-0.32, 0.10), 0.03, objects.len(), basket_xy);
+                if layout.len() == objects.len() {
+                    break;
+                }
+            }
+            layout
         }
     };
-    Ok(TaskSpec {
-        family,
-        task_id,
-        seed,
-        target: target.name,
-        instruction: format!("pick up the {} and place it in the basket", pretty(target.name)),
-        placements,
-        basket_xy,
-    })
+    let (instruction, targets) = match family {
+        TaskFamily::CleanTable => (CLEAN_TABLE_INSTRUCTION.to_string(), objects.iter().map(|o| o.name).collect()),
+        _ => (format!("pick up the {} and place it in the basket", pretty(target.name)), vec![target.name]),
+    };
+    Ok(TaskSpec { family, task_id, seed, target: target.name, targets, instruction, placements, basket_xy })
 }
 
 fn random_layout(
@@ -151,13 +177,14 @@ fn random_layout(
     xr: (f64, f64),
     yr: (f64, f64),
     clearance: f64,
+    roomy: usize,
     basket_xy: [f64; 2],
 ) -> Vec<Placement> {
     let basket_r = BASKET.inner_half_x.max(BASKET.inner_half_y) + BASKET.wall;
     let mut out: Vec<(Placement, f64)> = Vec::new();
     for (k, o) in objects.iter().enumerate() {
-        // The target (first) gets extra room for the fingers.
-        let r = o.shape.footprint_radius() + if k == 0 { clearance + 0.03 } else { clearance };
+        // The targets (the first `roomy`) get extra room for the fingers.
+        let r = o.shape.footprint_radius() + if k < roomy { clearance + 0.03 } else { clearance };
         let mut placed = None;
         for _ in 0..2000 {
             let x = rng.random_range(xr.0..xr.1);
@@ -202,6 +229,25 @@ mod tests {
             generate(TaskFamily::PickPlace, 2, 0).expect("task").instruction,
             "pick up the ketchup and place it in the basket"
         );
+    }
+
+    #[test]
+    fn clean_table_places_three_targets_apart_and_reachable() {
+        for seed in 0..200 {
+            let t = generate(TaskFamily::CleanTable, (seed % 10) as usize, seed).expect("task");
+            assert_eq!(t.placements.len(), CLEAN_TABLE_OBJECTS, "seed {seed}");
+            let names: Vec<&str> = t.placements.iter().map(|p| p.name).collect();
+            assert_eq!(t.targets, names, "seed {seed}: every object on the table is a target");
+            assert_eq!(t.instruction, CLEAN_TABLE_INSTRUCTION);
+            for (i, a) in t.placements.iter().enumerate() {
+                assert!((0.36..0.68).contains(&a.x) && (-0.32..0.10).contains(&a.y), "seed {seed}: {a:?}");
+                for b in &t.placements[i + 1..] {
+                    assert!((a.x - b.x).hypot(a.y - b.y) > 0.15, "seed {seed}: {a:?} and {b:?} are close");
+                }
+            }
+        }
+        let other = generate(TaskFamily::PositionVariation, 3, 7).expect("task");
+        assert_eq!(other.targets, vec![other.target]);
     }
 
     #[test]

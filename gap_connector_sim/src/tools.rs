@@ -337,7 +337,7 @@ fn sim_tools() -> Vec<(ToolDescriptor, ToolBody)> {
         (
             describe(
                 "sim.check_success",
-                "Whether the task is completed (the target rests inside the basket)",
+                "Whether the task is completed (every target rests inside the basket): {task_completed, reward, targets_in_basket, targets}",
                 json!({}),
                 &[],
                 &[],
@@ -381,7 +381,7 @@ fn sim_tools() -> Vec<(ToolDescriptor, ToolBody)> {
         (
             describe(
                 "sim.get_task",
-                "The task as given to the robot: {instruction, target, container}, parsed from the instruction text (target and container as scene object names)",
+                "The task as given to the robot: {instruction, targets, container, target?}: the instruction text; targets, the scene names of the objects it is about (names only, no poses; for tabletop/clean_table every object on the table); container, the scene name of where they go; target, the one object of a single-object task, parsed from the instruction",
                 json!({}),
                 &[],
                 &[],
@@ -554,7 +554,12 @@ fn step(st: &mut SimState, c: &Call) -> Result<Value, ToolError> {
 
 fn check_success(st: &mut SimState, c: &Call) -> Result<Value, ToolError> {
     let s = st.sim.check_success().map_err(|e| c.sim_error(e))?;
-    Ok(Value::map([("task_completed", Value::Bool(s.task_completed)), ("reward", Value::from(s.reward))]))
+    Ok(Value::map([
+        ("task_completed", Value::Bool(s.task_completed)),
+        ("reward", Value::from(s.reward)),
+        ("targets_in_basket", Value::from(s.targets_in_basket)),
+        ("targets", Value::from(s.targets)),
+    ]))
 }
 
 fn apply_policy_action(st: &mut SimState, c: &Call) -> Result<Value, ToolError> {
@@ -593,14 +598,22 @@ pub fn parse_instruction(instruction: &str) -> Option<(String, String)> {
 }
 
 fn get_task(st: &mut SimState, c: &Call) -> Result<Value, ToolError> {
-    let instruction = st.sim.instruction().map_err(|e| c.sim_error(e))?.to_string();
-    let (target, container) = parse_instruction(&instruction)
-        .ok_or_else(|| ToolError::failed(&c.tool, format!("cannot parse the instruction '{instruction}'")))?;
-    Ok(Value::map([
-        ("instruction", Value::from(instruction)),
-        ("target", Value::from(target)),
-        ("container", Value::from(container)),
-    ]))
+    let task = st.sim.task().ok_or_else(|| c.sim_error(crate::error::SimError::NoTask))?;
+    let instruction = task.instruction.clone();
+    let targets = Value::List(task.targets.iter().map(|&t| Value::from(t)).collect());
+    let mut out = ValueMap::new();
+    out.insert("instruction".into(), Value::from(instruction.as_str()));
+    if task.targets.len() == 1 {
+        let (target, container) = parse_instruction(&instruction)
+            .ok_or_else(|| ToolError::failed(&c.tool, format!("cannot parse the instruction '{instruction}'")))?;
+        out.insert("target".into(), Value::from(target));
+        out.insert("targets".into(), targets);
+        out.insert("container".into(), Value::from(container));
+    } else {
+        out.insert("targets".into(), targets);
+        out.insert("container".into(), Value::from(crate::world_view::BASKET));
+    }
+    Ok(Value::Map(out))
 }
 
 fn get_object_pose(st: &mut SimState, c: &Call) -> Result<Value, ToolError> {

@@ -108,7 +108,7 @@ pub struct WorldSnapshot {
     pub contacts: Vec<Contact>,
     /// Robot state.
     pub robot: RobotState,
-    /// Target object of the task.
+    /// Target object of the task (the first one when the task has several).
     pub target: Option<String>,
     /// Task instruction.
     pub instruction: Option<String>,
@@ -131,10 +131,14 @@ impl WorldSnapshot {
 /// `check_success` answer.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SuccessReport {
-    /// Target in the basket cavity and at rest.
+    /// Every target in the basket cavity and at rest.
     pub task_completed: bool,
     /// 1.0 on success, else 0.0.
     pub reward: f64,
+    /// Targets in the basket cavity and at rest.
+    pub targets_in_basket: usize,
+    /// Targets of the task.
+    pub targets: usize,
 }
 
 /// Speed below which a body counts as resting, m/s.
@@ -263,10 +267,19 @@ impl Sim {
         Ok(inside_xy && inside_z && s.speed() < SETTLED_SPEED)
     }
 
-    /// Task success: the target rests inside the basket cavity.
+    /// Task success: every target rests inside the basket cavity.
     pub fn check_success(&self) -> Result<SuccessReport> {
         let t = self.task.as_ref().ok_or(SimError::NoTask)?;
-        let ok = self.is_in_basket(t.target)?;
-        Ok(SuccessReport { task_completed: ok, reward: if ok { 1.0 } else { 0.0 } })
+        let mut inside = 0;
+        for name in &t.targets {
+            inside += usize::from(self.is_in_basket(name)?);
+        }
+        let ok = inside == t.targets.len();
+        Ok(SuccessReport {
+            task_completed: ok,
+            reward: if ok { 1.0 } else { 0.0 },
+            targets_in_basket: inside,
+            targets: t.targets.len(),
+        })
     }
 }

@@ -41,8 +41,15 @@ pub struct Trial {
 
 /// Picks the task's target and drops it in the basket.
 pub fn pick_and_place(sim: &mut Sim) -> Result<Trial, SimError> {
+    let target = sim.world_snapshot().target.ok_or(SimError::NoTask)?;
+    pick_and_place_at(sim, &target, [0.0, 0.0])
+}
+
+/// Picks `target` (ground truth) and drops it in the basket, `offset` (world x, y, metres) from
+/// the cavity's centre.
+pub fn pick_and_place_at(sim: &mut Sim, target: &str, offset: [f64; 2]) -> Result<Trial, SimError> {
     let snap = sim.world_snapshot();
-    let target = snap.target.clone().ok_or(SimError::NoTask)?;
+    let target = target.to_string();
     let body = snap.body(&target).ok_or(SimError::NoTask)?.clone();
     let half = body.half_extents.unwrap_or([0.03, 0.03, 0.03]);
     // Yaw of the hand x axis now (at home after reset).
@@ -74,8 +81,8 @@ pub fn pick_and_place(sim: &mut Sim) -> Result<Trial, SimError> {
     let grip = sim.close_gripper(0);
     sim.go_to_pose_cartesian(&hand_at([x, y, grasp_z + 0.2])?, 0)?;
     let cav = sim.basket_cavity();
-    let bx = (cav.min[0] + cav.max[0]) / 2.0;
-    let by = (cav.min[1] + cav.max[1]) / 2.0;
+    let bx = (cav.min[0] + cav.max[0]) / 2.0 + offset[0];
+    let by = (cav.min[1] + cav.max[1]) / 2.0 + offset[1];
     let carry_z = cav.max[2] + (grasp_z - body.aabb.min[2]) + 0.05;
     sim.go_to_pose(&Pose::new([bx, by, carry_z], rot), Some(TCP), 0.0, 0.0, 0)?;
     sim.open_gripper(0);

@@ -1,5 +1,6 @@
 //! Integration tests against real MuJoCo and real offscreen rendering (one test binary).
 
+mod clean_table_graph;
 mod common;
 mod connector;
 mod graph_run;
@@ -47,7 +48,13 @@ fn urdf_fk_matches_mujoco_sites() {
 fn reset_is_deterministic() {
     let mut a = sim();
     let mut b = sim();
-    for fam in ["tabletop/pick_place", "tabletop/posvar", "tabletop/distractors", "tabletop/basket_swap"] {
+    for fam in [
+        "tabletop/pick_place",
+        "tabletop/posvar",
+        "tabletop/distractors",
+        "tabletop/basket_swap",
+        "tabletop/clean_table",
+    ] {
         a.reset(fam, 3, 42).expect("reset");
         b.reset(fam, 3, 42).expect("reset");
         assert_eq!(a.qpos(), b.qpos(), "{fam}");

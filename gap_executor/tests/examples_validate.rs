@@ -17,7 +17,13 @@ fn shipped() -> SkillRegistry {
 fn shipped_bundles_parse() {
     let skills = shipped();
     assert!(skills.failures.is_empty(), "{:?}", skills.failures);
-    for name in ["perceiving-objects", "grasping-top-down", "transporting-objects", "placing-in-container"] {
+    for name in [
+        "perceiving-objects",
+        "perceiving-next-item",
+        "grasping-top-down",
+        "transporting-objects",
+        "placing-in-container",
+    ] {
         let b = skills.get(name).unwrap_or_else(|| panic!("{name} is not shipped"));
         assert!(b.warnings.is_empty(), "{name}: {:?}", b.warnings);
         assert!(!b.gap.exit_conditions.is_empty(), "{name} declares no exit_conditions");
@@ -43,5 +49,5 @@ fn shipped_examples_validate() {
         assert!(issues.0.is_empty(), "{} has issues:\n{issues}", dir.display());
         checked += 1;
     }
-    assert!(checked >= 1, "no examples found under {}", examples.display());
+    assert!(checked >= 3, "expected pick_place, clean_table and parallel_perceive under {}", examples.display());
 }

@@ -7,6 +7,7 @@ mod fixtures {
 }
 
 mod bundle_stdio;
+mod clean_table_loop;
 mod cli_run_graph;
 mod examples_validate;
 mod executor_semantics;
