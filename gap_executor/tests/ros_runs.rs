@@ -7,6 +7,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
 use futures::StreamExt;
+use gap_msgs::diagnostic_msgs::DiagnosticArray;
 use gap_msgs::gap::action::RunGraph;
 use gap_msgs::gap::{NodeEvent, NodeEventArray, RunGraphFeedback, RunGraphGoal, RunGraphResult};
 use gap_ros::args::RosArgs;
@@ -211,6 +212,20 @@ async fn executor_node_serves_run_graph_goals() {
     assert!(outputs.get("placing-in-container").is_some(), "{outputs}");
     assert!(events.iter().any(|e| e.event_type == NodeEvent::EVENT_NODE_STARTED), "feedback carries events");
     assert!(events.iter().all(|e| e.run_id == result.run_id));
+
+    // /diagnostics counts the run.
+    let diag = node.subscription::<DiagnosticArray>("/diagnostics", qos::reliable()).unwrap();
+    let counted = tokio::time::timeout(Duration::from_secs(30), async {
+        loop {
+            let (d, _) = diag.async_take().await.unwrap();
+            let runs = d.status.iter().find(|s| s.name == "executor_node: runs");
+            let succeeded = runs.and_then(|s| s.values.iter().find(|kv| kv.key == "runs succeeded"));
+            if succeeded.is_some_and(|kv| kv.value == "1") {
+                return;
+            }
+        }
+    });
+    counted.await.expect("executor_node: runs reports the succeeded run");
 
     let missing = RunGraphGoal { workflow_path: "/no/such/workflow.json".into(), ..Default::default() };
     let id = send(&client, missing).await;

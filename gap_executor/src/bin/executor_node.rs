@@ -22,14 +22,18 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use gap_core::CancellationToken;
 use gap_executor::checkpoint::CheckpointMode;
 use gap_executor::cli;
-use gap_executor::ros::action::{ACTION_NAME, ExecutorNodeConfig, serve};
+use gap_executor::ros::action::{ACTION_NAME, ExecutorNodeConfig, ServerStats, serve};
 use gap_ros::args::RosArgs;
+use gap_ros::diagnostics::{Diagnostics, DiagnosticsOptions, Status};
 use gap_ros::node::{GapNode, domain_id_from_env};
+use gap_ros::params::ParamDecl;
 use gap_ros::tool_server::service_mapping_from_env;
 use ros2_client::parameters::ParameterValue;
 use ros2_client::service::ServiceMapping;
@@ -71,10 +75,17 @@ async fn run() -> Result<(), Failure> {
         }
         Some(other) => return Err(Failure::Usage(format!("unknown argument `{other}`\n{USAGE}"))),
     }
-    let config = config_from(&ros)?;
+    let (config, params) = config_from(&ros)?;
+    let diagnostics_options =
+        DiagnosticsOptions::new("none").with_parameters(&params).map_err(|e| Failure::Usage(e.to_string()))?;
+    let mut decls: Vec<ParamDecl> = declared(&config).into_iter().map(ParamDecl::from).collect();
+    decls.extend(diagnostics_options.parameters().into_iter().map(ParamDecl::from));
     let domain = domain_id_from_env().map_err(|e| Failure::Usage(e.to_string()))?;
-    let node = GapNode::with_parameters(NODE_NAME, "/", ros, domain, declared(&config))
-        .map_err(|e| Failure::Run(e.to_string()))?;
+    let node = GapNode::with_parameters(NODE_NAME, "/", ros, domain, decls).map_err(|e| Failure::Run(e.to_string()))?;
+    let stats = Arc::new(ServerStats::default());
+    let diagnostics =
+        Diagnostics::start(&node, diagnostics_options).map_err(|e| Failure::Run(format!("/diagnostics: {e}")))?;
+    add_executor_status(&diagnostics, &stats);
     let shutdown = CancellationToken::new();
     tokio::spawn(stop_on_signal(shutdown.clone()));
     eprintln!(
@@ -83,7 +94,21 @@ async fn run() -> Result<(), Failure> {
         node.fully_qualified_name(),
         config.trace_root.display()
     );
-    serve(node, config, shutdown).await.map_err(|e| Failure::Run(e.to_string()))
+    serve(node, config, stats, shutdown).await.map_err(|e| Failure::Run(e.to_string()))
+}
+
+/// `executor_node: runs` on `/diagnostics`: whether a run is going and how the runs ended.
+fn add_executor_status(diagnostics: &Diagnostics, stats: &Arc<ServerStats>) {
+    let stats = stats.clone();
+    diagnostics.add("runs", move || {
+        let n = |c: &std::sync::atomic::AtomicU64| c.load(Ordering::Relaxed);
+        let running = stats.running.load(Ordering::Relaxed);
+        Status::ok(if running { "running a graph" } else { "idle" })
+            .with("goals accepted", n(&stats.goals_accepted))
+            .with("goals rejected (busy)", n(&stats.goals_rejected))
+            .with("runs succeeded", n(&stats.runs_succeeded))
+            .with("runs not succeeded", n(&stats.runs_not_succeeded))
+    });
 }
 
 async fn stop_on_signal(shutdown: CancellationToken) {
@@ -100,8 +125,9 @@ async fn stop_on_signal(shutdown: CancellationToken) {
     shutdown.cancel();
 }
 
-/// The node's configuration: defaults, then the command line's parameters (files and `-p`).
-fn config_from(ros: &RosArgs) -> Result<ExecutorNodeConfig, Failure> {
+/// The node's configuration: defaults, then the command line's parameters (files and `-p`);
+/// also the parameters themselves.
+fn config_from(ros: &RosArgs) -> Result<(ExecutorNodeConfig, Vec<(String, ParameterValue)>), Failure> {
     let mut config = ExecutorNodeConfig {
         skills: Vec::new(),
         trace_root: PathBuf::from("outputs"),
@@ -116,7 +142,7 @@ fn config_from(ros: &RosArgs) -> Result<ExecutorNodeConfig, Failure> {
     for (name, value) in &params {
         set_param(&mut config, name, value).map_err(|why| Failure::Usage(format!("parameter {name}: {why}")))?;
     }
-    Ok(config)
+    Ok((config, params))
 }
 
 fn set_param(config: &mut ExecutorNodeConfig, name: &str, value: &ParameterValue) -> Result<(), String> {

@@ -9,6 +9,7 @@
 
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use gap_core::{CancellationToken, ToolRegistry, Value, ValueMap};
@@ -56,6 +57,16 @@ pub struct ExecutorNodeConfig {
     pub mapping: ServiceMapping,
 }
 
+/// What the server has done, for `/diagnostics`.
+#[derive(Debug, Default)]
+pub struct ServerStats {
+    pub goals_accepted: AtomicU64,
+    pub goals_rejected: AtomicU64,
+    pub runs_succeeded: AtomicU64,
+    pub runs_not_succeeded: AtomicU64,
+    pub running: AtomicBool,
+}
+
 struct Running {
     goal: GoalId,
     cancel: CancellationToken,
@@ -70,7 +81,12 @@ impl Running {
 
 /// Serves [`ACTION_NAME`] on `node` until `shutdown` fires; a run still going then is cancelled
 /// and its result sent before this returns.
-pub async fn serve(node: GapNode, config: ExecutorNodeConfig, shutdown: CancellationToken) -> Result<(), NodeError> {
+pub async fn serve(
+    node: GapNode,
+    config: ExecutorNodeConfig,
+    stats: Arc<ServerStats>,
+    shutdown: CancellationToken,
+) -> Result<(), NodeError> {
     let server = Arc::new(Server::new(node.action_server::<RunGraph>(ACTION_NAME, config.mapping)?));
     let config = Arc::new(config);
     let mut running: Option<Running> = None;
@@ -85,6 +101,7 @@ pub async fn serve(node: GapNode, config: ExecutorNodeConfig, shutdown: Cancella
                 let Some(Wire(goal)) = server.get_new_goal(new.clone()) else { continue };
                 if running.as_ref().is_some_and(Running::is_active) {
                     tracing::warn!("run_graph: rejected a goal for {}: a run is in progress", goal.workflow_path);
+                    stats.goals_rejected.fetch_add(1, Ordering::Relaxed);
                     let _ = server.reject_goal(new).await;
                     continue;
                 }
@@ -93,8 +110,9 @@ pub async fn serve(node: GapNode, config: ExecutorNodeConfig, shutdown: Cancella
                 tracing::info!("run_graph: running {}", goal.workflow_path);
                 let cancel = CancellationToken::new();
                 let goal_id = handle.goal_id();
-                let task =
-                    tokio::spawn(run_goal(node.clone(), server.clone(), handle, goal, config.clone(), cancel.clone()));
+                stats.goals_accepted.fetch_add(1, Ordering::Relaxed);
+                let run = run_goal(node.clone(), server.clone(), handle, goal, config.clone(), cancel.clone());
+                let task = tokio::spawn(counted(run, stats.clone()));
                 running = Some(Running { goal: goal_id, cancel, task });
             }
             request = server.receive_cancel_request() => {
@@ -116,6 +134,16 @@ pub async fn serve(node: GapNode, config: ExecutorNodeConfig, shutdown: Cancella
     Ok(())
 }
 
+/// Runs a goal's task, keeping `stats` up to date.
+async fn counted(run: impl std::future::Future<Output = bool>, stats: Arc<ServerStats>) {
+    stats.running.store(true, Ordering::Relaxed);
+    let succeeded = run.await;
+    stats.running.store(false, Ordering::Relaxed);
+    let counter = if succeeded { &stats.runs_succeeded } else { &stats.runs_not_succeeded };
+    counter.fetch_add(1, Ordering::Relaxed);
+}
+
+/// Runs one goal to its result; whether the run succeeded.
 async fn run_goal(
     node: GapNode,
     server: Arc<Server>,
@@ -123,7 +151,7 @@ async fn run_goal(
     goal: RunGraphGoal,
     config: Arc<ExecutorNodeConfig>,
     cancel: CancellationToken,
-) {
+) -> bool {
     let started = Instant::now();
     let trace_dir = cli::new_run_dir(&config.trace_root);
     let (feedback, sender) = FeedbackSender::start(server.clone(), handle.clone(), cli::run_id_of(Some(&trace_dir)));
@@ -144,11 +172,13 @@ async fn run_goal(
         RunGraphResult::status_word(result.status),
         if result.error.is_empty() { String::new() } else { format!(" ({})", result.error) }
     );
+    let succeeded = result.status == RunGraphResult::STATUS_SUCCESS;
     match tokio::time::timeout(RESULT_WAIT, server.send_result_response(handle, status, Wire(result))).await {
         Ok(Ok(())) => {}
         Ok(Err(e)) => tracing::warn!("run_graph: sending the result failed: {e:?}"),
         Err(_) => tracing::warn!("run_graph: no client asked for the result within {RESULT_WAIT:?}"),
     }
+    succeeded
 }
 
 /// Why a goal ended before its graph ran.
