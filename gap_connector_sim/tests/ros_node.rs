@@ -525,3 +525,32 @@ fn python_cyclonedds_peer_sees_node_names_in_ros_discovery_info() {
     assert!(node["writers"].as_u64().unwrap_or(0) >= 5, "its publishers are listed: {node}");
     assert!(node["readers"].as_u64().unwrap_or(0) >= 1, "its service readers are listed: {node}");
 }
+
+/// `sim_node`'s parameters are read-only (read once at start): a `ros2 param set`-equivalent
+/// call over DDS is refused with the reason, and the value stays.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sim_node_refuses_to_set_its_read_only_parameters() {
+    use gap_msgs::rcl_interfaces::srv::SetParameters;
+    use gap_msgs::rcl_interfaces::{Parameter, ParameterType, ParameterValue as Value_, SetParametersRequest};
+    let lease = DomainLease::take();
+    let _sim = SimNode::start(lease.id, &[]);
+    let node = client_node(lease.id, "param_operator");
+    let client = node.client::<SetParameters>("/sim_node/set_parameters", ServiceMapping::Enhanced).unwrap();
+    let value = Value_ { r#type: ParameterType::PARAMETER_DOUBLE, double_value: 200.0, ..Default::default() };
+    let req = SetParametersRequest { parameters: vec![Parameter { name: "joint_state_rate".into(), value }] };
+    let reply = tokio::time::timeout(Duration::from_secs(60), async {
+        loop {
+            let id = client.async_send_request(Wire(req.clone())).await.expect("send");
+            if let Ok(Ok(Wire(r))) =
+                tokio::time::timeout(Duration::from_secs(2), client.async_receive_response(id)).await
+            {
+                return r;
+            }
+        }
+    })
+    .await
+    .expect("set_parameters answered");
+    assert_eq!(reply.results.len(), 1);
+    assert!(!reply.results[0].successful, "{reply:?}");
+    assert!(reply.results[0].reason.contains("read-only"), "{reply:?}");
+}

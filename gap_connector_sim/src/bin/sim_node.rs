@@ -27,6 +27,7 @@ use gap_ros::diagnostics::{Diagnostics, DiagnosticsOptions, Status};
 use gap_ros::lifecycle::{Lifecycle, LifecycleGate};
 use gap_ros::managed_tools::ManagedTools;
 use gap_ros::node::{GapNode, domain_id_from_env};
+use gap_ros::params::ParamDecl;
 use gap_ros::tool_server::service_mapping_from_env;
 
 const NODE_NAME: &str = "sim_node";
@@ -93,8 +94,8 @@ async fn run() -> Result<(), Failure> {
     let diagnostics_options = DiagnosticsOptions::new(connector.spec().to_string())
         .with_parameters(&params)
         .map_err(|e| Failure::Usage(DriverError::Args(e.to_string())))?;
-    let mut declared = config.parameters();
-    declared.extend(diagnostics_options.parameters());
+    let mut declared = config.declarations();
+    declared.extend(diagnostics_options.parameters().into_iter().map(ParamDecl::from));
     let node = GapNode::with_parameters(NODE_NAME, "/", ros, domain, declared).map_err(DriverError::from)?;
 
     // The simulator's tools of the `serve_tools` namespaces as CallTool services, plus the

@@ -58,6 +58,7 @@ pub use driver::{DriverStats, run_driver};
 
 use gap_ros::args::ArgsError;
 use gap_ros::node::NodeError;
+use gap_ros::params::ParamDecl;
 use ros2_client::ParameterValue;
 use ros2_client::ServiceMapping;
 
@@ -148,7 +149,41 @@ pub struct DriverConfig {
 /// The tool namespaces `sim_node` can serve.
 pub const TOOL_NAMESPACES: [&str; 3] = ["robot", "sim", "perception"];
 
+/// What each parameter does, as `ros2 param describe` shows it.
+const PARAM_DOCS: [(&str, &str); 18] = [
+    ("joint_state_rate", "Hz of /joint_states and /tf"),
+    ("camera_rate", "Hz of the camera images and camera infos"),
+    ("update_rate", "Hz of physics ticks and /clock (raised to joint_state_rate if lower)"),
+    ("real_time_factor", "sim seconds per wall second"),
+    ("cameras", "which cameras publish <cam>/image_raw and <cam>/camera_info"),
+    ("publish_depth", "also publish <cam>/depth/image_raw (32FC1, metres)"),
+    ("publish_clock", "publish /clock from the sim clock"),
+    ("arm_controller", "namespace of the FollowJointTrajectory action (<name>/follow_joint_trajectory)"),
+    ("gripper_controller", "namespace of the GripperCommand action (<name>/gripper_cmd)"),
+    ("gripper_position", "GripperCommand position unit: half_width (ros2_control) or width (franka_gripper)"),
+    ("gripper_allow_stalling", "a gripper goal that stalls on an object succeeds instead of aborting"),
+    ("gripper_goal_tolerance", "gripper goal tolerance, in the action's position units"),
+    ("goal_tolerance", "default per-joint goal tolerance of trajectories, rad (0: unchecked)"),
+    ("goal_time_tolerance", "seconds allowed after a trajectory's end to reach the goal tolerance"),
+    ("allow_partial_joints_goal", "accept trajectories that name only some arm joints"),
+    ("service_mapping", "DDS service mapping: enhanced (Fast DDS), cyclone or basic"),
+    ("serve_tools", "tool namespaces served over CallTool (robot, sim, perception)"),
+    ("managed", "start as an unconfigured lifecycle node; publish and serve only while active"),
+];
+
 impl DriverConfig {
+    /// The parameters as declarations for the node: typed, described, and read-only (the
+    /// driver reads them once, at start).
+    pub fn declarations(&self) -> Vec<ParamDecl> {
+        self.parameters()
+            .into_iter()
+            .map(|(name, value)| {
+                let doc = PARAM_DOCS.iter().find(|(n, _)| *n == name).map(|(_, d)| *d).unwrap_or_default();
+                ParamDecl::new(name, value).description(doc).read_only()
+            })
+            .collect()
+    }
+
     /// The `gap_ros::tool_server::serve_registry` filter for [`DriverConfig::serve_tools`]
     /// (`None`: serve nothing).
     pub fn tool_filter(&self) -> Option<Vec<String>> {
@@ -396,6 +431,7 @@ mod tests {
         assert!(set(&mut c, "cameras", "[nope]").is_err());
         assert!(set(&mut c, "bogus", "1").is_err());
         assert_eq!(c.parameters().len(), 18);
+        assert!(c.declarations().iter().all(|d| !d.description.is_empty() && d.read_only), "every one documented");
         let p = c.parameters();
         assert!(p.contains(&("service_mapping".to_string(), ParameterValue::String("cyclone".into()))));
     }
