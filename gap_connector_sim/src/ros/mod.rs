@@ -436,6 +436,22 @@ mod tests {
         assert!(p.contains(&("service_mapping".to_string(), ParameterValue::String("cyclone".into()))));
     }
 
+    /// docs/nodes.md lists every parameter sim_node declares.
+    #[test]
+    fn the_node_reference_lists_every_parameter() {
+        let doc =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/nodes.md")).expect("docs/nodes.md");
+        let section =
+            doc.split("## `sim_node`").nth(1).and_then(|s| s.split("\n## ").next()).expect("sim_node section");
+        for d in DriverConfig::default().declarations() {
+            assert!(
+                section.contains(&format!("| `{}` |", d.name)),
+                "docs/nodes.md does not list sim_node's `{}`",
+                d.name
+            );
+        }
+    }
+
     #[test]
     fn serve_tools_selects_namespaces() {
         let mut c = DriverConfig::default();
