@@ -111,6 +111,29 @@ where
     panic!("no goal response after 5 attempts");
 }
 
+/// A goal's result, asking again every few seconds: a result request sent right after the
+/// result service is discovered can be lost (and is then never answered), like a goal request.
+async fn result_of<G, R, F>(
+    client: &ActionClient<Wire<G>, Wire<R>, Wire<F>>,
+    id: ros2_client::action::GoalId,
+    within: Duration,
+) -> (GoalStatusEnum, Wire<R>)
+where
+    G: gap_msgs::Message,
+    R: gap_msgs::Message,
+    F: gap_msgs::Message,
+{
+    let deadline = tokio::time::Instant::now() + within;
+    loop {
+        let attempt = tokio::time::timeout(Duration::from_secs(5), client.async_request_result(id)).await;
+        match attempt {
+            Ok(result) => return result.expect("result"),
+            Err(_) if tokio::time::Instant::now() < deadline => continue,
+            Err(_) => panic!("no result within {within:?}"),
+        }
+    }
+}
+
 fn arm_of(js: &JointState) -> Vec<f64> {
     (1..=7)
         .map(|i| {
@@ -182,10 +205,7 @@ async fn sim_node_publishes_sensors_and_serves_controllers() {
     });
     let (id, accepted) = send_goal(&fjt, goal.clone()).await;
     assert!(accepted);
-    let (status, Wire(result)) = tokio::time::timeout(Duration::from_secs(30), fjt.async_request_result(id))
-        .await
-        .expect("result in time")
-        .expect("result");
+    let (status, Wire(result)) = result_of(&fjt, id, Duration::from_secs(30)).await;
     assert_eq!(status, GoalStatusEnum::Succeeded, "{result:?}");
     assert_eq!(result.error_code, FollowJointTrajectoryResult::SUCCESSFUL);
     let js = latest(&js_sub, Duration::from_secs(5)).await;
@@ -212,10 +232,7 @@ async fn sim_node_publishes_sensors_and_serves_controllers() {
         tokio::time::timeout(Duration::from_secs(10), slow_result).await.expect("in time").expect("result");
     assert_eq!(st, GoalStatusEnum::Canceled, "preempted: {r:?}");
     assert_eq!(r.error_code, FollowJointTrajectoryResult::INVALID_GOAL);
-    let (st, _) = tokio::time::timeout(Duration::from_secs(20), fjt.async_request_result(fast_id))
-        .await
-        .expect("in time")
-        .expect("result");
+    let (st, _) = result_of(&fjt, fast_id, Duration::from_secs(20)).await;
     assert_eq!(st, GoalStatusEnum::Succeeded);
 
     // GripperCommand: position is the finger joint position (half width) by default.
@@ -226,10 +243,7 @@ async fn sim_node_publishes_sensors_and_serves_controllers() {
         let (id, ok) =
             send_goal(&grip, GripperCommandGoal { command: GripperCommand { position: want, max_effort: 10.0 } }).await;
         assert!(ok);
-        let (st, Wire(r)) = tokio::time::timeout(Duration::from_secs(20), grip.async_request_result(id))
-            .await
-            .expect("in time")
-            .expect("result");
+        let (st, Wire(r)) = result_of(&grip, id, Duration::from_secs(20)).await;
         assert_eq!(st, GoalStatusEnum::Succeeded, "{r:?}");
         assert!(r.reached_goal && !r.stalled, "{r:?}");
         assert!((r.position - want).abs() < 0.003, "{r:?}");
