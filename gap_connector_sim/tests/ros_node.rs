@@ -21,7 +21,7 @@ use gap_msgs::trajectory_msgs::JointTrajectoryPoint;
 use gap_ros::args::RosArgs;
 use gap_ros::node::{GapNode, Wire, qos};
 use gap_ros::remote_tools::{self, RemoteOptions};
-use gap_ros::testing::DomainLease;
+use gap_ros::testing::{DomainLease, goal_result, send_goal};
 use ros2_client::action::GoalStatusEnum;
 use ros2_client::qos::History;
 use ros2_client::{ActionClient, QosProfile, ServiceMapping, Subscription};
@@ -90,49 +90,6 @@ type Fjt = ActionClient<
     Wire<FollowJointTrajectoryFeedback>,
 >;
 type Grip = ActionClient<Wire<GripperCommandGoal>, Wire<GripperCommandResult>, Wire<GripperCommandFeedback>>;
-
-/// Sends a goal, retrying a first request lost right after discovery; returns (id, accepted).
-async fn send_goal<G, R, F>(
-    client: &ActionClient<Wire<G>, Wire<R>, Wire<F>>,
-    goal: G,
-) -> (ros2_client::action::GoalId, bool)
-where
-    G: gap_msgs::Message,
-    R: gap_msgs::Message,
-    F: gap_msgs::Message,
-{
-    for _ in 0..5 {
-        if let Ok(Ok((id, resp))) =
-            tokio::time::timeout(Duration::from_secs(3), client.async_send_goal(Wire(goal.clone()))).await
-        {
-            return (id, resp.accepted);
-        }
-    }
-    panic!("no goal response after 5 attempts");
-}
-
-/// A goal's result, asking again every few seconds: a result request sent right after the
-/// result service is discovered can be lost (and is then never answered), like a goal request.
-async fn result_of<G, R, F>(
-    client: &ActionClient<Wire<G>, Wire<R>, Wire<F>>,
-    id: ros2_client::action::GoalId,
-    within: Duration,
-) -> (GoalStatusEnum, Wire<R>)
-where
-    G: gap_msgs::Message,
-    R: gap_msgs::Message,
-    F: gap_msgs::Message,
-{
-    let deadline = tokio::time::Instant::now() + within;
-    loop {
-        let attempt = tokio::time::timeout(Duration::from_secs(5), client.async_request_result(id)).await;
-        match attempt {
-            Ok(result) => return result.expect("result"),
-            Err(_) if tokio::time::Instant::now() < deadline => continue,
-            Err(_) => panic!("no result within {within:?}"),
-        }
-    }
-}
 
 fn arm_of(js: &JointState) -> Vec<f64> {
     (1..=7)
@@ -203,9 +160,9 @@ async fn sim_node_publishes_sensors_and_serves_controllers() {
         time_from_start: gap_msgs::builtin_interfaces::Duration::from_secs_f64(1.5),
         ..Default::default()
     });
-    let (id, accepted) = send_goal(&fjt, goal.clone()).await;
+    let (id, accepted) = send_goal(&fjt, goal.clone(), 5).await;
     assert!(accepted);
-    let (status, Wire(result)) = result_of(&fjt, id, Duration::from_secs(30)).await;
+    let (status, result) = goal_result(&fjt, id, Duration::from_secs(30)).await;
     assert_eq!(status, GoalStatusEnum::Succeeded, "{result:?}");
     assert_eq!(result.error_code, FollowJointTrajectoryResult::SUCCESSFUL);
     let js = latest(&js_sub, Duration::from_secs(5)).await;
@@ -217,22 +174,22 @@ async fn sim_node_publishes_sensors_and_serves_controllers() {
     // Unknown joints are rejected; a new goal preempts a running one.
     let mut bad = goal.clone();
     bad.trajectory.joint_names[3] = "elbow_joint".into();
-    assert!(!send_goal(&fjt, bad).await.1, "a goal with an unknown joint must be rejected");
+    assert!(!send_goal(&fjt, bad, 5).await.1, "a goal with an unknown joint must be rejected");
     let mut slow = goal.clone();
     slow.trajectory.points[0].positions = order.iter().map(|&k| gap_connector_sim::kinematics::PANDA_HOME[k]).collect();
     slow.trajectory.points[0].time_from_start = gap_msgs::builtin_interfaces::Duration::from_secs_f64(4.0);
-    let (slow_id, ok) = send_goal(&fjt, slow.clone()).await;
+    let (slow_id, ok) = send_goal(&fjt, slow.clone(), 5).await;
     assert!(ok);
     let slow_result = fjt.async_request_result(slow_id);
     tokio::time::sleep(Duration::from_millis(500)).await;
     slow.trajectory.points[0].time_from_start = gap_msgs::builtin_interfaces::Duration::from_secs_f64(1.0);
-    let (fast_id, ok) = send_goal(&fjt, slow).await;
+    let (fast_id, ok) = send_goal(&fjt, slow, 5).await;
     assert!(ok);
     let (st, Wire(r)) =
         tokio::time::timeout(Duration::from_secs(10), slow_result).await.expect("in time").expect("result");
     assert_eq!(st, GoalStatusEnum::Canceled, "preempted: {r:?}");
     assert_eq!(r.error_code, FollowJointTrajectoryResult::INVALID_GOAL);
-    let (st, _) = result_of(&fjt, fast_id, Duration::from_secs(20)).await;
+    let (st, _) = goal_result(&fjt, fast_id, Duration::from_secs(20)).await;
     assert_eq!(st, GoalStatusEnum::Succeeded);
 
     // GripperCommand: position is the finger joint position (half width) by default.
@@ -241,9 +198,10 @@ async fn sim_node_publishes_sensors_and_serves_controllers() {
         .expect("action client");
     for want in [0.0, 0.04] {
         let (id, ok) =
-            send_goal(&grip, GripperCommandGoal { command: GripperCommand { position: want, max_effort: 10.0 } }).await;
+            send_goal(&grip, GripperCommandGoal { command: GripperCommand { position: want, max_effort: 10.0 } }, 5)
+                .await;
         assert!(ok);
-        let (st, Wire(r)) = result_of(&grip, id, Duration::from_secs(20)).await;
+        let (st, r) = goal_result(&grip, id, Duration::from_secs(20)).await;
         assert_eq!(st, GoalStatusEnum::Succeeded, "{r:?}");
         assert!(r.reached_goal && !r.stalled, "{r:?}");
         assert!((r.position - want).abs() < 0.003, "{r:?}");

@@ -12,7 +12,7 @@ use gap_msgs::gap::action::RunGraph;
 use gap_msgs::gap::{NodeEvent, NodeEventArray, RunGraphFeedback, RunGraphGoal, RunGraphResult};
 use gap_ros::args::RosArgs;
 use gap_ros::node::{GapNode, Wire, qos};
-use gap_ros::testing::DomainLease;
+use gap_ros::testing::{DomainLease, goal_result, send_goal};
 use ros2_client::ActionClient;
 use ros2_client::service::ServiceMapping;
 
@@ -155,23 +155,13 @@ fn polling_workflow(dir: &Path) -> PathBuf {
 type RunGraphClient = ActionClient<Wire<RunGraphGoal>, Wire<RunGraphResult>, Wire<RunGraphFeedback>>;
 
 async fn send(client: &RunGraphClient, goal: RunGraphGoal) -> ros2_client::action::GoalId {
-    for _ in 0..10 {
-        if let Ok(Ok((id, resp))) =
-            tokio::time::timeout(Duration::from_secs(3), client.async_send_goal(Wire(goal.clone()))).await
-        {
-            assert!(resp.accepted, "goal for {} rejected", goal.workflow_path);
-            return id;
-        }
-    }
-    panic!("executor_node did not answer the goal for {}", goal.workflow_path);
+    let (id, accepted) = send_goal(client, goal.clone(), 10).await;
+    assert!(accepted, "goal for {} rejected", goal.workflow_path);
+    id
 }
 
 async fn result_of(client: &RunGraphClient, id: ros2_client::action::GoalId) -> RunGraphResult {
-    let (_, Wire(result)) = tokio::time::timeout(Duration::from_secs(240), client.async_request_result(id))
-        .await
-        .expect("result within 240 s")
-        .expect("result");
-    result
+    goal_result(client, id, Duration::from_secs(240)).await.1
 }
 
 /// `executor_node` serves `RunGraph`: a goal runs pick-and-place (feedback = the run's events),

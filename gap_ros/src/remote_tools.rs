@@ -101,14 +101,25 @@ pub async fn discover_until(
         match tokio::time::timeout_at(deadline, sub.async_take()).await {
             Err(_) => return Ok(catalogs),
             Ok(Err(e)) => tracing::warn!("unreadable tool catalog: {e:?}"),
-            Ok(Ok((catalog, _info))) => {
-                let newer = by_node.get(&catalog.node).is_none_or(|old| old.stamp <= catalog.stamp);
-                if newer {
-                    by_node.insert(catalog.node.clone(), catalog);
-                }
-            }
+            Ok(Ok((catalog, _info))) => keep_newest(&mut by_node, catalog),
         }
     }
+}
+
+/// Keeps `catalog` unless `by_node` has a newer one from the same node.
+fn keep_newest(by_node: &mut BTreeMap<String, ToolCatalog>, catalog: ToolCatalog) {
+    if by_node.get(&catalog.node).is_none_or(|old| old.stamp <= catalog.stamp) {
+        by_node.insert(catalog.node.clone(), catalog);
+    }
+}
+
+/// The newest catalog of each node among `catalogs`, ordered by node.
+pub fn newest_per_node(catalogs: impl IntoIterator<Item = ToolCatalog>) -> Vec<ToolCatalog> {
+    let mut by_node = BTreeMap::new();
+    for c in catalogs {
+        keep_newest(&mut by_node, c);
+    }
+    by_node.into_values().collect()
 }
 
 /// Every tool of every catalog seen within `timeout`, ordered by node.

@@ -1,11 +1,16 @@
 //! Test support for suites that talk DDS across processes: a [`DomainLease`] gives a test its
 //! own `ROS_DOMAIN_ID`, so tests running at once (in one suite or in several crates' suites)
-//! never hear each other's nodes.
+//! never hear each other's nodes; [`send_goal`] and [`goal_result`] drive an action server,
+//! repeating requests lost right after discovery.
 
 use std::fs::OpenOptions;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
+
+use ros2_client::action::{GoalId, GoalStatusEnum};
+
+use crate::node::Wire;
 
 /// Domain ids handed out (0 is left to people's own nodes).
 const IDS: std::ops::RangeInclusive<u16> = 1..=232;
@@ -63,6 +68,52 @@ impl DomainLease {
 impl Drop for DomainLease {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.lock);
+    }
+}
+
+type Client<G, R, F> = ros2_client::ActionClient<Wire<G>, Wire<R>, Wire<F>>;
+
+/// Sends `goal`; returns its id and whether it was accepted. The first request right after
+/// discovery can be lost, so an unanswered one is sent again (`attempts` times, 3 s each).
+///
+/// # Panics
+/// When no answer comes (test support).
+pub async fn send_goal<G, R, F>(client: &Client<G, R, F>, goal: G, attempts: usize) -> (GoalId, bool)
+where
+    G: gap_msgs::Message,
+    R: gap_msgs::Message,
+    F: gap_msgs::Message,
+{
+    for _ in 0..attempts {
+        let attempt = tokio::time::timeout(Duration::from_secs(3), client.async_send_goal(Wire(goal.clone())));
+        if let Ok(Ok((id, resp))) = attempt.await {
+            return (id, resp.accepted);
+        }
+    }
+    panic!("no goal response after {attempts} attempts");
+}
+
+/// The result of goal `id`, asking again every 5 s: a result request sent right after the
+/// result service is discovered can be lost (and is then never answered).
+///
+/// # Panics
+/// When no result comes within `within`, or the answer is unreadable (test support).
+pub async fn goal_result<G, R, F>(client: &Client<G, R, F>, id: GoalId, within: Duration) -> (GoalStatusEnum, R)
+where
+    G: gap_msgs::Message,
+    R: gap_msgs::Message,
+    F: gap_msgs::Message,
+{
+    let deadline = tokio::time::Instant::now() + within;
+    loop {
+        match tokio::time::timeout(Duration::from_secs(5), client.async_request_result(id)).await {
+            Ok(result) => {
+                let (status, Wire(result)) = result.expect("a readable result");
+                return (status, result);
+            }
+            Err(_) if tokio::time::Instant::now() < deadline => continue,
+            Err(_) => panic!("no result within {within:?}"),
+        }
     }
 }
 

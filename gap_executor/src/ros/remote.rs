@@ -66,7 +66,7 @@ pub async fn attach_remote_tools(
     let mut catalogs = remote_tools::discover_until(node, timeout, found_all).await?;
     if !catalogs.is_empty() {
         let late = remote_tools::discover_catalogs(node, STRAGGLER_WAIT).await?;
-        catalogs = newest_per_node(catalogs.into_iter().chain(late));
+        catalogs = remote_tools::newest_per_node(catalogs.into_iter().chain(late));
     }
     let still_missing = missing(&needed, &catalogs);
     if !still_missing.is_empty() {
@@ -82,16 +82,6 @@ pub async fn attach_remote_tools(
 
 fn missing<'a>(needed: &BTreeSet<&'a str>, catalogs: &[ToolCatalog]) -> Vec<&'a str> {
     needed.iter().copied().filter(|t| !catalogs.iter().any(|c| c.tools.iter().any(|i| i.name == *t))).collect()
-}
-
-fn newest_per_node(catalogs: impl Iterator<Item = ToolCatalog>) -> Vec<ToolCatalog> {
-    let mut by_node: BTreeMap<String, ToolCatalog> = BTreeMap::new();
-    for c in catalogs {
-        if by_node.get(&c.node).is_none_or(|old| old.stamp <= c.stamp) {
-            by_node.insert(c.node.clone(), c);
-        }
-    }
-    by_node.into_values().collect()
 }
 
 fn seen_summary(catalogs: &[ToolCatalog]) -> String {
@@ -152,9 +142,11 @@ mod tests {
 
     #[test]
     fn the_newest_catalog_of_a_node_wins() {
-        let cats = newest_per_node(
-            [catalog("/a", 2.0, &["x.new"]), catalog("/a", 1.0, &["x.old"]), catalog("/b", 1.0, &[])].into_iter(),
-        );
+        let cats = remote_tools::newest_per_node([
+            catalog("/a", 2.0, &["x.new"]),
+            catalog("/a", 1.0, &["x.old"]),
+            catalog("/b", 1.0, &[]),
+        ]);
         assert_eq!(cats.len(), 2);
         assert_eq!(cats[0].tools[0].name, "x.new");
         assert_eq!(seen_summary(&cats), "/a (1 tools), /b (0 tools)");
