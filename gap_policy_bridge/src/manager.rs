@@ -10,6 +10,8 @@
 //! failure tears down everything started so far (all-or-nothing). [`PolicyManager::shutdown`]
 //! sends SIGTERM to each process group, then SIGKILL after `evict_grace`; dropping the manager
 //! SIGKILLs the process groups of what is left, and [`kill_all_managed`] does so from an exit path.
+//! Should the owning process itself be SIGKILLed, each group's owner guard (a `sh` reading a
+//! pipe from the owner) sees the pipe close and kills the group.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -183,7 +185,17 @@ pub struct ManagedServer {
     /// Also the process group id.
     pub pid: i32,
     child: Child,
+    /// Kills the group should this process die without stopping it ([`spawn_owner_guard`]).
+    guard: Option<Child>,
     stopped: bool,
+}
+
+impl ManagedServer {
+    /// The pid of the owner guard, a member of the server's process group (None if it could not
+    /// be started).
+    pub fn guard_pid(&self) -> Option<i32> {
+        self.guard.as_ref().and_then(Child::id).and_then(|p| i32::try_from(p).ok())
+    }
 }
 
 /// The servers of one run. Dropping it (instead of [`PolicyManager::shutdown`]) SIGKILLs every
@@ -302,14 +314,37 @@ fn spawn(name: &str, recipe: &Recipe) -> Result<ManagedServer, PolicyError> {
     let pid = child.id().and_then(|p| i32::try_from(p).ok()).ok_or_else(|| startup("no pid".into()))?;
     track(pid, true);
     tracing::info!("policy '{name}': started `{}` (pid {pid})", argv.join(" "));
+    let guard = spawn_owner_guard(pid)
+        .inspect_err(|e| {
+            tracing::warn!("policy '{name}': no owner guard ({e}); a SIGKILL of this process would leave the server up")
+        })
+        .ok();
     Ok(ManagedServer {
         name: name.to_string(),
         url: format!("ws://127.0.0.1:{port}"),
         port,
         pid,
         child,
+        guard,
         stopped: false,
     })
+}
+
+/// A `sh` in the server's process group that blocks reading a pipe whose only write end this
+/// process holds (std pipes are close-on-exec, so no other child inherits it). When this process
+/// dies in a way no destructor sees (SIGKILL, the OOM killer), the kernel closes the pipe, the
+/// read returns, and the guard kills its whole group: the server and whatever it started.
+/// `PR_SET_PDEATHSIG` would need an `unsafe` pre-exec hook, and it fires when the spawning
+/// *thread* exits, which a runtime's worker thread may do long before the process.
+fn spawn_owner_guard(pgid: i32) -> std::io::Result<Child> {
+    Command::new("/bin/sh")
+        .args(["-c", "read -r _line; kill -s KILL 0"])
+        .process_group(pgid)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .kill_on_drop(true)
+        .spawn()
 }
 
 async fn wait_ready(server: &mut ManagedServer, timeout: Duration) -> Result<(), PolicyError> {
@@ -342,6 +377,9 @@ async fn stop(mut s: ManagedServer, grace: Duration) {
     // Whatever else is left in the group (a `uv` wrapper's child, a worker) goes too.
     let _ = killpg(group, Signal::SIGKILL);
     let _ = s.child.wait().await;
+    if let Some(guard) = s.guard.as_mut() {
+        let _ = guard.wait().await;
+    }
     s.stopped = true;
 }
 

@@ -19,13 +19,16 @@ pub fn group_members(pgid: i32) -> Vec<i32> {
     gap_policy_bridge::manager::group_members(pgid).unwrap_or_default()
 }
 
-/// Waits up to 3 s for a group to empty (the kernel reparents and reaps asynchronously).
+/// Waits up to 3 s for a group to empty (the kernel reparents and reaps asynchronously). A
+/// group still there is killed before the assertion fails, so that no test leaves processes.
 pub fn assert_group_gone(pgid: i32) {
     let deadline = Instant::now() + Duration::from_secs(3);
     while !group_members(pgid).is_empty() && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(20));
     }
-    assert!(group_members(pgid).is_empty(), "process group {pgid} still has {:?}", group_members(pgid));
+    let left = group_members(pgid);
+    let _ = nix::sys::signal::killpg(nix::unistd::Pid::from_raw(pgid), nix::sys::signal::Signal::SIGKILL);
+    assert!(left.is_empty(), "process group {pgid} still has {left:?}");
 }
 
 fn managed(command: Vec<String>) -> PolicySource {
@@ -79,7 +82,9 @@ async fn a_recipe_boots_on_a_free_port_and_serves_the_replay() {
     let server = &manager.servers()[0];
     assert_eq!(server.url, format!("ws://127.0.0.1:{}", server.port));
     assert_eq!(manager.url("replay-demo"), Some(server.url.as_str()));
-    assert_eq!(group_members(server.pid), vec![server.pid], "the server leads its own process group");
+    let mut members = group_members(server.pid);
+    members.sort();
+    assert_eq!(members, vec![server.pid, server.guard_pid().unwrap()], "the server leads its group, with its guard");
     let mut client = PolicyClient::connect(&server.url, &ClientOptions::default()).await.unwrap();
     assert_eq!(client.metadata().get("policy").and_then(Value::as_str), Some("replay"));
     let state = NdArray::from_f64(vec![8], &[0.0; 8]).unwrap();
@@ -165,7 +170,7 @@ async fn teardown_sends_sigterm_then_sigkill_after_the_grace() {
     ]);
     let manager = PolicyManager::start(vec![("stubborn".into(), stubborn)], options(20.0, 0.8)).await.unwrap();
     let pgid = manager.servers()[0].pid;
-    assert_eq!(group_members(pgid).len(), 2, "server and its child");
+    assert_eq!(group_members(pgid).len(), 3, "server, its child and the owner guard");
     let started = Instant::now();
     manager.shutdown().await;
     let took = started.elapsed();
@@ -261,4 +266,47 @@ fn override_entries_are_validated_as_the_spec_says() {
             "{ok}"
         );
     }
+}
+
+const OWNER_PIDFILE: &str = "GAP_TEST_OWNER_PIDFILE";
+
+/// Not a test of its own: the owner process of the test below, which runs this test binary
+/// again with only this (ignored) test and `GAP_TEST_OWNER_PIDFILE` set.
+#[tokio::test]
+#[ignore = "the owner process of a_sigkilled_owner_takes_its_servers_with_it"]
+async fn owner_process() {
+    let Some(pidfile) = std::env::var_os(OWNER_PIDFILE) else { return };
+    let source =
+        py_server(&["--child", "--pidfile", &PathBuf::from(&pidfile).with_extension("server").display().to_string()]);
+    let manager = PolicyManager::start(vec![("orphan".into(), source)], options(20.0, 2.0)).await.unwrap();
+    std::fs::write(&pidfile, manager.servers()[0].pid.to_string()).unwrap();
+    tokio::time::sleep(Duration::from_secs(120)).await;
+}
+
+/// SIGKILL leaves no destructor to run: the owner guard in each server's group sees its pipe
+/// from the owner close and kills the group, the server's own child included.
+#[test]
+fn a_sigkilled_owner_takes_its_servers_with_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let pidfile = tmp_file(&dir, "owner");
+    let mut owner = std::process::Command::new(std::env::current_exe().unwrap())
+        .args(["manager::owner_process", "--exact", "--ignored", "--nocapture"])
+        .env(OWNER_PIDFILE, &pidfile)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let pgid: i32 = loop {
+        if let Some(pid) = std::fs::read_to_string(&pidfile).ok().and_then(|t| t.trim().parse().ok()) {
+            break pid;
+        }
+        assert!(Instant::now() < deadline && owner.try_wait().unwrap().is_none(), "the owner never started its server");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let server_pids = read_pids(&pidfile.with_extension("server"));
+    assert!(server_pids.iter().all(|(_, g)| *g == pgid), "{server_pids:?}");
+    assert_eq!(group_members(pgid).len(), 3, "server, its child and the owner guard");
+    owner.kill().unwrap();
+    owner.wait().unwrap();
+    assert_group_gone(pgid);
 }
