@@ -75,6 +75,10 @@ fn template_pick_place_runs_on_the_simulator() {
     let passed = checkpoints(&result);
     assert!(passed.contains(&("is_in".to_string(), true)), "{passed:?}");
     assert!(passed.iter().all(|(_, ok)| *ok), "{passed:?}");
+    // On task 2, whose own target is the ketchup, the simulator's check agrees.
+    let result = run_on_sim(&dir, "tabletop/pick_place/2:3");
+    assert_eq!(result["status"], "success", "{result}");
+    assert_eq!(result["task_check"]["task_completed"], true, "{result}");
 }
 
 #[test]
