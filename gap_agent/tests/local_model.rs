@@ -43,11 +43,13 @@ fn start_server(log: &Path) -> Server {
         model.is_file() && dir.join("node_modules/node-llama-cpp").is_dir(),
         "the local model server is not set up: run scripts/setup_llm.sh"
     );
+    // One thread: llama.cpp's worker threads spin-wait for each other, and on 2 cores shared with
+    // other tests a second thread made generation about 7 times slower, not faster.
     let mut child = Command::new("node")
         .arg("server.mjs")
         .arg("--model")
         .arg(&model)
-        .args(["--port", "0", "--threads", "2", "--log"])
+        .args(["--port", "0", "--threads", "1", "--log"])
         .arg(log)
         .current_dir(&dir)
         .stdout(Stdio::piped())

@@ -1,7 +1,7 @@
 // An OpenAI-compatible chat-completions server on loopback over node-llama-cpp, for the
 // provider tests of gap_agent (a real HTTP endpoint running a real model on the CPU).
 //
-// usage: node server.mjs --model PATH [--port 0] [--threads 2] [--context 8192] [--log FILE]
+// usage: node server.mjs --model PATH [--port 0] [--threads 1] [--context 8192] [--log FILE]
 //                        [--repeat-penalty P] [--dry-penalty S]
 // Prints "listening http://127.0.0.1:<port>/v1" on stdout once the model is loaded.
 // Routes: GET /v1/models, POST /v1/chat/completions.
@@ -33,10 +33,12 @@ function arg(name, fallback) {
 
 const modelPath = arg("model");
 if (!modelPath) {
-    console.error("usage: node server.mjs --model PATH [--port 0] [--threads 2] [--context 8192] [--log FILE] [--repeat-penalty P] [--dry-penalty S]");
+    console.error("usage: node server.mjs --model PATH [--port 0] [--threads 1] [--context 8192] [--log FILE] [--repeat-penalty P] [--dry-penalty S]");
     process.exit(2);
 }
-const threads = Number(arg("threads", "2"));
+// One thread by default: llama.cpp's threads spin-wait for each other, so on a busy machine a
+// second one slows generation down (7x measured on 2 cores under load) instead of speeding it up.
+const threads = Number(arg("threads", "1"));
 const logFile = arg("log");
 const modelName = path.basename(modelPath, ".gguf");
 const repeatPenalty = Number(arg("repeat-penalty", "1"));
