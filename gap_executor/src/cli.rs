@@ -485,13 +485,6 @@ async fn run_inner(args: &RunArgs, attach_sim: Option<AttachSim>, registry: Tool
     if let Some(policies) = setup.policies.take() {
         policies.shutdown().await;
     }
-    #[cfg(feature = "ros")]
-    if setup.ros.is_some() {
-        drop(setup);
-        // The node's spinner task stops on its own once the node is gone; give it the chance
-        // before the runtime shuts down, so DDS entities are removed in order.
-        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
-    }
     code
 }
 

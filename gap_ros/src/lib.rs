@@ -24,7 +24,9 @@
 //! - [`rosout`]: log lines on `/rosout` (`rcl_interfaces/Log`) as well as stderr
 //!   ([`rosout::init_logging`], then [`rosout::Rosout::attach`] once the node is up);
 //! - [`diagnostics`]: node health on `/diagnostics` from named status tasks, as
-//!   `diagnostic_updater` publishes it ([`diagnostics::Diagnostics`]).
+//!   `diagnostic_updater` publishes it ([`diagnostics::Diagnostics`]);
+//! - [`process`]: a node binary's frame: runtime, Ctrl-C/SIGTERM ([`process::StopSignals`]) and
+//!   exit codes (0 stopped, 2 usage, 1 failure; [`process::main`]).
 //!
 //! Stack: `ros2-client` 0.12.1 on `rustdds` 0.15.1 (pure Rust DDS, no ROS install). Service
 //! mapping defaults to `Enhanced` (Fast DDS, the Jazzy default); `RMW_IMPLEMENTATION=
@@ -38,6 +40,7 @@ pub mod lifecycle;
 pub mod managed_tools;
 pub mod node;
 pub mod params;
+pub mod process;
 pub mod qos_check;
 pub mod remote_tools;
 pub mod rosout;

@@ -388,14 +388,13 @@ impl GapNode {
         let spinner =
             node.spinner().map_err(|e| NodeError::Node { node: fq_name.clone(), reason: format!("{e:?}") })?;
         let spin_name = fq_name.clone();
-        // The spinner's own DDS entities are dropped when `spin` returns; the participant must
-        // outlive them, so the task keeps a context of its own until then.
-        let participant = context.clone();
+        // The spinner's own DDS entities are dropped when `spin` returns, or with the task when
+        // the runtime shuts down first; either way the participant must outlive them.
+        let mut spin = KeepsParticipant { entity: Box::pin(spinner.spin()), _participant: context.clone() };
         runtime.spawn(async move {
-            if let Err(e) = spinner.spin().await {
+            if let Err(e) = spin.entity.as_mut().await {
                 tracing::warn!("spinner of {spin_name} stopped: {e:?}");
             }
-            drop(participant);
         });
         let (changes, _) = tokio::sync::broadcast::channel(CHANGES_CAPACITY);
         let gap_node = GapNode {

@@ -24,21 +24,11 @@ use gap_ros::lifecycle::LifecycleGate;
 use gap_ros::managed_tools::ManagedTools;
 use gap_ros::node::{GapNode, domain_id_from_env};
 use gap_ros::params::ParamDecl;
+use gap_ros::process::{Failure, StopSignals};
 use ros2_client::ParameterValue;
 
 const NODE_NAME: &str = "real_connector_node";
 const USAGE: &str = "usage: real_connector_node --config PATH [--ros-args -p config:=PATH -r __ns:=/x -r __node:=name -r from:=to --params-file f.yaml]";
-
-/// Why the node stopped.
-#[derive(Debug, thiserror::Error)]
-enum Failure {
-    /// A bad command line or config (exit 2).
-    #[error("{0}")]
-    Usage(String),
-    /// Anything else (exit 1).
-    #[error("{0}")]
-    Run(String),
-}
 
 /// `--config PATH` from the node's own arguments: `Ok(None)` when absent, `Err` for `--help`
 /// (with the usage text) or an unknown argument.
@@ -124,13 +114,10 @@ async fn run(rosout: gap_ros::rosout::Rosout) -> Result<(), Failure> {
     diagnostics.add("tools", move || {
         Status::ok(format!("{}", gate.state())).with("state", gate.state()).with("tools served", served.is_serving())
     });
+    let mut signals = StopSignals::install()?;
     println!("READY {}", node.fully_qualified_name());
-
-    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .map_err(|e| Failure::Run(format!("installing the SIGTERM handler: {e}")))?;
     tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term.recv() => {}
+        () = signals.recv() => {}
         () = stop.cancelled() => {}
     }
     tools.withdraw();
@@ -150,25 +137,7 @@ fn declarations(config: &std::path::Path, managed: bool) -> Vec<ParamDecl> {
 }
 
 fn main() -> ExitCode {
-    let rosout = gap_ros::rosout::init_logging_from_env();
-    let rt = match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {
-        Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("real_connector_node: cannot start the async runtime: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
-    match rt.block_on(run(rosout)) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e @ Failure::Usage(_)) => {
-            eprintln!("real_connector_node: {e}");
-            ExitCode::from(2)
-        }
-        Err(e @ Failure::Run(_)) => {
-            eprintln!("real_connector_node: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    gap_ros::process::main(NODE_NAME, run, || {})
 }
 
 #[cfg(test)]

@@ -27,30 +27,11 @@ use gap_ros::diagnostics::{Diagnostics, DiagnosticsOptions, Status};
 use gap_ros::lifecycle::{Lifecycle, LifecycleGate};
 use gap_ros::managed_tools::ManagedTools;
 use gap_ros::node::{GapNode, domain_id_from_env};
+use gap_ros::process::{Failure, StopSignals};
 use gap_ros::tool_server::service_mapping_from_env;
 
 const NODE_NAME: &str = "sim_node";
 const USAGE: &str = "usage: sim_node [--sim FAMILY/TASK[:SEED]] [--ros-args -r __ns:=/x -r __node:=name -r from:=to -p name:=value --params-file f.yaml]";
-
-/// Why `sim_node` stopped.
-#[derive(Debug, thiserror::Error)]
-enum Failure {
-    /// A bad command line or parameter (exit 2).
-    #[error("{0}")]
-    Usage(DriverError),
-    /// Anything else (exit 1).
-    #[error("{0}")]
-    Run(String),
-}
-
-impl From<DriverError> for Failure {
-    fn from(e: DriverError) -> Self {
-        match e {
-            DriverError::Args(_) | DriverError::RosArgs(_) | DriverError::Param { .. } => Failure::Usage(e),
-            other => Failure::Run(other.to_string()),
-        }
-    }
-}
 
 /// The simulator spec from the node's own (non-ROS) arguments; `None` for `--help`.
 fn spec_text(own: &[String]) -> Result<Option<String>, DriverError> {
@@ -89,10 +70,10 @@ async fn run(rosout: gap_ros::rosout::Rosout) -> Result<(), Failure> {
     let spec = SimSpec::parse(&spec_text).map_err(DriverError::from)?;
     let connector = SimConnector::start(spec).map_err(DriverError::from)?;
 
-    let domain = domain_id_from_env().map_err(|e| Failure::Usage(e.into()))?;
+    let domain = domain_id_from_env().map_err(|e| Failure::Usage(e.to_string()))?;
     let diagnostics_options = DiagnosticsOptions::new(connector.spec().to_string())
         .with_parameters(&params)
-        .map_err(|e| Failure::Usage(DriverError::Args(e.to_string())))?;
+        .map_err(|e| Failure::Usage(e.to_string()))?;
     let mut declared = config.declarations();
     declared.extend(diagnostics_options.parameters());
     let node = GapNode::with_parameters(NODE_NAME, "/", ros, domain, declared).map_err(DriverError::from)?;
@@ -125,12 +106,10 @@ async fn run(rosout: gap_ros::rosout::Rosout) -> Result<(), Failure> {
         Diagnostics::start(&node, diagnostics_options).map_err(|e| Failure::Run(format!("/diagnostics: {e}")))?;
     add_driver_status(&diagnostics, &stats, &gate, &tools);
 
-    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .map_err(|e| Failure::Run(format!("installing the SIGTERM handler: {e}")))?;
+    let mut signals = StopSignals::install()?;
     let result = tokio::select! {
         r = run_driver(&connector, &node, config, gate, stats) => r.map_err(Failure::from),
-        _ = tokio::signal::ctrl_c() => Ok(()),
-        _ = term.recv() => Ok(()),
+        () = signals.recv() => Ok(()),
         () = shutdown.cancelled() => Ok(()),
     };
     if let Some(tools) = &tools {
@@ -170,30 +149,11 @@ fn add_driver_status(
 }
 
 fn main() -> ExitCode {
-    let rosout = gap_ros::rosout::init_logging_from_env();
-    let rt = match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {
-        Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("sim_node: cannot start the async runtime: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
-    let result = rt.block_on(run(rosout));
     // The tasks still holding the simulator's job channel go with the runtime; then the
     // simulator thread tears MuJoCo down before the process exits.
-    rt.shutdown_timeout(std::time::Duration::from_secs(2));
-    if !gap_connector_sim::wait_for_simulators(std::time::Duration::from_secs(5)) {
-        eprintln!("sim_node: the simulator thread did not stop within 5 s");
-    }
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e @ Failure::Usage(_)) => {
-            eprintln!("sim_node: {e}");
-            ExitCode::from(2)
+    gap_ros::process::main(NODE_NAME, run, || {
+        if !gap_connector_sim::wait_for_simulators(std::time::Duration::from_secs(5)) {
+            eprintln!("sim_node: the simulator thread did not stop within 5 s");
         }
-        Err(e @ Failure::Run(_)) => {
-            eprintln!("sim_node: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    })
 }

@@ -94,6 +94,16 @@ pub enum DriverError {
     Sim(#[from] SimError),
 }
 
+/// A bad command line or parameter is a usage failure (exit 2), anything else a run failure.
+impl From<DriverError> for gap_ros::process::Failure {
+    fn from(e: DriverError) -> Self {
+        match e {
+            DriverError::Args(_) | DriverError::RosArgs(_) | DriverError::Param { .. } => Self::Usage(e.to_string()),
+            other => Self::Run(other.to_string()),
+        }
+    }
+}
+
 /// What `GripperCommand.position` means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum GripperPosition {

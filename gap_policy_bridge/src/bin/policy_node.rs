@@ -18,21 +18,11 @@ use gap_core::CancellationToken;
 use gap_policy_bridge::node::{PolicyService, settings, status};
 use gap_ros::diagnostics::{Diagnostics, DiagnosticsOptions};
 use gap_ros::node::{GapNode, domain_id_from_env};
+use gap_ros::process::{Failure, StopSignals};
 use gap_ros::tool_server::service_mapping_from_env;
 
 const NODE_NAME: &str = "policy_node";
 const USAGE: &str = "usage: policy_node [--ros-args -p policy:=NAME -p url:=ws://HOST:PORT -p autostart:=false -r __ns:=/x -r __node:=name --params-file f.yaml]";
-
-/// Why the node stopped.
-#[derive(Debug, thiserror::Error)]
-enum Failure {
-    /// A bad command line or parameter (exit 2).
-    #[error("{0}")]
-    Usage(String),
-    /// Anything else (exit 1).
-    #[error("{0}")]
-    Run(String),
-}
 
 async fn run(rosout: gap_ros::rosout::Rosout) -> Result<(), Failure> {
     let argv: Vec<String> = std::env::args().skip(1).collect();
@@ -65,10 +55,9 @@ async fn run(rosout: gap_ros::rosout::Rosout) -> Result<(), Failure> {
     let diagnostics =
         Diagnostics::start(&node, diagnostics_options).map_err(|e| Failure::Run(format!("/diagnostics: {e}")))?;
     status::add_tasks(&diagnostics, &service, &lifecycle.gate());
+    let mut signals = StopSignals::install()?;
     println!("READY {}", node.fully_qualified_name());
 
-    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .map_err(|e| Failure::Run(format!("installing the SIGTERM handler: {e}")))?;
     let autostart = async {
         if settings::autostart(&node) && lifecycle.configure().await.is_ok() {
             let _ = lifecycle.activate().await;
@@ -76,8 +65,7 @@ async fn run(rosout: gap_ros::rosout::Rosout) -> Result<(), Failure> {
         std::future::pending::<()>().await
     };
     tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term.recv() => {}
+        () = signals.recv() => {}
         () = stop.cancelled() => {}
         () = autostart => {}
     }
@@ -86,29 +74,8 @@ async fn run(rosout: gap_ros::rosout::Rosout) -> Result<(), Failure> {
 }
 
 fn main() -> ExitCode {
-    let rosout = gap_ros::rosout::init_logging_from_env();
-    let rt = match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {
-        Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("policy_node: cannot start the async runtime: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
-    let result = rt.block_on(run(rosout));
     // Whatever a failed path left (a server mid-start) goes with its process group.
-    gap_policy_bridge::manager::kill_all_managed();
-    rt.shutdown_timeout(std::time::Duration::from_secs(2));
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e @ Failure::Usage(_)) => {
-            eprintln!("policy_node: {e}");
-            ExitCode::from(2)
-        }
-        Err(e @ Failure::Run(_)) => {
-            eprintln!("policy_node: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    gap_ros::process::main(NODE_NAME, run, gap_policy_bridge::manager::kill_all_managed)
 }
 
 #[cfg(test)]

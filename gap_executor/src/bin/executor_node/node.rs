@@ -8,12 +8,12 @@ use std::time::Duration;
 
 use gap_core::CancellationToken;
 use gap_executor::checkpoint::CheckpointMode;
-use gap_executor::cli;
 use gap_executor::ros::action::{ACTION_NAME, ExecutorNodeConfig, ServerStats, serve};
 use gap_ros::args::RosArgs;
 use gap_ros::diagnostics::{Diagnostics, DiagnosticsOptions, Status};
 use gap_ros::node::{GapNode, domain_id_from_env};
 use gap_ros::params::ParamDecl;
+use gap_ros::process::{Failure, StopSignals};
 use gap_ros::tool_server::service_mapping_from_env;
 use ros2_client::parameters::ParameterValue;
 use ros2_client::service::ServiceMapping;
@@ -22,27 +22,8 @@ const NODE_NAME: &str = "executor_node";
 const USAGE: &str =
     "usage: executor_node [--ros-args -r __node:=name -r __ns:=/ns -p name:=value --params-file f.yaml]";
 
-/// Why the node stopped.
-enum Failure {
-    Usage(String),
-    Run(String),
-}
-
 pub fn main() -> ExitCode {
-    let rosout = gap_ros::rosout::init_logging_from_env();
-    cli::main_with(async {
-        match run(rosout).await {
-            Ok(()) => 0,
-            Err(Failure::Usage(m)) => {
-                eprintln!("executor_node: {m}");
-                2
-            }
-            Err(Failure::Run(m)) => {
-                eprintln!("executor_node: {m}");
-                1
-            }
-        }
-    })
+    gap_ros::process::main(NODE_NAME, run, || {})
 }
 
 async fn run(rosout: gap_ros::rosout::Rosout) -> Result<(), Failure> {
@@ -69,7 +50,12 @@ async fn run(rosout: gap_ros::rosout::Rosout) -> Result<(), Failure> {
         Diagnostics::start(&node, diagnostics_options).map_err(|e| Failure::Run(format!("/diagnostics: {e}")))?;
     add_executor_status(&diagnostics, &stats);
     let shutdown = CancellationToken::new();
-    tokio::spawn(stop_on_signal(shutdown.clone()));
+    let mut signals = StopSignals::install()?;
+    let stop = shutdown.clone();
+    tokio::spawn(async move {
+        signals.recv().await;
+        stop.cancel();
+    });
     eprintln!(
         "executor_node: serving {} as {} (traces under {})",
         node.resolve(ACTION_NAME).unwrap_or_else(|_| ACTION_NAME.into()),
@@ -91,20 +77,6 @@ fn add_executor_status(diagnostics: &Diagnostics, stats: &Arc<ServerStats>) {
             .with("runs succeeded", n(&stats.runs_succeeded))
             .with("runs not succeeded", n(&stats.runs_not_succeeded))
     });
-}
-
-async fn stop_on_signal(shutdown: CancellationToken) {
-    let Ok(mut term) = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) else {
-        tracing::warn!("no SIGTERM handler; only Ctrl-C stops the node");
-        let _ = tokio::signal::ctrl_c().await;
-        shutdown.cancel();
-        return;
-    };
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term.recv() => {}
-    }
-    shutdown.cancel();
 }
 
 /// The node's configuration: defaults, then the command line's parameters (files and `-p`);

@@ -10,6 +10,7 @@ use gap_recorder::{BagOptions, Queued, Recorder};
 use gap_ros::diagnostics::{Diagnostics, DiagnosticsOptions, Status};
 use gap_ros::node::GapNode;
 use gap_ros::params::ParamDecl;
+use gap_ros::process::{Failure, StopSignals};
 use ros2_client::parameters::ParameterValue;
 
 const NODE_NAME: &str = "recorder_node";
@@ -17,30 +18,7 @@ const USAGE: &str =
     "usage: recorder_node --ros-args -p output:=DIR -p topics:=\"[/a, /b]\" | -p all:=true [-p use_sim_time:=true]";
 
 pub fn main() -> ExitCode {
-    let rosout = gap_ros::rosout::init_logging_from_env();
-    let runtime = match tokio::runtime::Builder::new_multi_thread().enable_all().build() {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("recorder_node: cannot start the async runtime: {e}");
-            return ExitCode::from(1);
-        }
-    };
-    match runtime.block_on(run(rosout)) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(Failure::Usage(e)) => {
-            eprintln!("recorder_node: {e}");
-            ExitCode::from(2)
-        }
-        Err(Failure::Run(e)) => {
-            eprintln!("recorder_node: {e}");
-            ExitCode::from(1)
-        }
-    }
-}
-
-enum Failure {
-    Usage(String),
-    Run(String),
+    gap_ros::process::main(NODE_NAME, run, || {})
 }
 
 /// The node's parameters (all read once at start).
@@ -139,24 +117,13 @@ async fn run(rosout: gap_ros::rosout::Rosout) -> Result<(), Failure> {
         Diagnostics::start(&node, diagnostics_options).map_err(|e| Failure::Run(format!("/diagnostics: {e}")))?;
     add_recording_status(&diagnostics, &recording, &config);
     tracing::info!("recording to {}", config.output.display());
+    let mut stop = StopSignals::install()?;
     println!("READY {}", node.fully_qualified_name());
-    wait_for_stop().await;
+    stop.recv().await;
     diagnostics.remove("recording");
     let report = recording.finish().await.map_err(|e| Failure::Run(e.to_string()))?;
     log_report(&report);
     Ok(())
-}
-
-async fn wait_for_stop() {
-    let Ok(mut term) = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) else {
-        tracing::warn!("no SIGTERM handler; only Ctrl-C stops the node");
-        let _ = tokio::signal::ctrl_c().await;
-        return;
-    };
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term.recv() => {}
-    }
 }
 
 /// The message rate between two diagnostics updates.
