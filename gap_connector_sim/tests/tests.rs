@@ -4,6 +4,7 @@ mod clean_table_graph;
 mod common;
 mod connector;
 mod graph_run;
+mod ik_golden;
 mod perception;
 mod pick_place_graph;
 mod rig;
