@@ -51,9 +51,3 @@ impl Pose {
         Vector3::new(self.position[0], self.position[1], self.position[2])
     }
 }
-
-/// Rotation error between two orientations, as the axis-angle vector of `target * current⁻¹`
-/// (world frame), in radians.
-pub(crate) fn rotation_error(target: &UnitQuaternion<f64>, current: &UnitQuaternion<f64>) -> Vector3<f64> {
-    (target * current.inverse()).scaled_axis()
-}

@@ -235,7 +235,7 @@ pub fn look_at_xyaxes(eye: [f64; 3], target: [f64; 3]) -> String {
 
 fn arm_bodies(kin: &ArmKinematics, link: &str, depth: usize, out: &mut String) {
     let pad = "  ".repeat(depth);
-    for j in kin.joints.iter().filter(|j| j.parent == link) {
+    for j in kin.joints().iter().filter(|j| j.parent == link) {
         if j.child == "panda_hand_tcp" {
             continue;
         }

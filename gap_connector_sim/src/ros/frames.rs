@@ -79,13 +79,13 @@ impl FrameTree {
     ) -> Vec<TransformStamped> {
         let id = Isometry3::identity();
         let mut out = vec![stamped(stamp, WORLD, BASE_LINK, &id)];
-        if let Some(root) = self.kin.joints.first().map(|j| j.parent.clone()) {
+        if let Some(root) = self.kin.joints().first().map(|j| j.parent.clone()) {
             out.push(stamped(stamp, BASE_LINK, &root, &id));
         }
-        for j in self.kin.joints.iter().filter(|j| j.kind == JointKind::Fixed) {
+        for j in self.kin.joints().iter().filter(|j| j.kind == JointKind::Fixed) {
             out.push(stamped(stamp, &j.parent, &j.child, &j.origin));
         }
-        if self.kin.joints.iter().any(|j| j.child == "panda_link8") {
+        if self.kin.joints().iter().any(|j| j.child == "panda_link8") {
             out.push(stamped(stamp, "panda_link8", TOOL0, &id));
         }
         for (name, parent, iso) in cameras {
@@ -98,7 +98,7 @@ impl FrameTree {
     /// name; joints missing from the state are skipped).
     pub fn joint_transforms(&self, stamp: Time, names: &[String], positions: &[f64]) -> Vec<TransformStamped> {
         let mut out = Vec::new();
-        for j in self.kin.joints.iter().filter(|j| j.kind != JointKind::Fixed) {
+        for j in self.kin.joints().iter().filter(|j| j.kind != JointKind::Fixed) {
             let Some(q) = names.iter().position(|n| *n == j.name).and_then(|i| positions.get(i)) else {
                 continue;
             };
