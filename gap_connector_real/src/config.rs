@@ -255,7 +255,7 @@ impl Default for MotionConfig {
     }
 }
 
-/// The numerical IK (damped least squares, [`crate::kinematics::IkOptions`]).
+/// The numerical IK (damped least squares, [`gap_kinematics::IkOptions`]).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IkConfig {

@@ -36,8 +36,8 @@ use crate::config::{Config, ConfigError, GripperConfig};
 use crate::error::ConnectorError;
 use crate::images;
 use crate::io::{ImageRx, Joints, Stamped, Streams, wait_for};
-use crate::kinematics::{Chain, IkOptions, KinematicsError};
 use crate::trajectory::{self, Limits, Timed, Timing};
+use gap_kinematics::{Chain, IkOptions, KinematicsError};
 
 type ArmAction = Action<FollowJointTrajectoryGoal, FollowJointTrajectoryResult, FollowJointTrajectoryFeedback>;
 type GripAction = Action<GripperCommandGoal, GripperCommandResult, GripperCommandFeedback>;
@@ -79,7 +79,8 @@ fn kin_error(config: &Config, e: KinematicsError) -> ConfigError {
         KinematicsError::UnknownLink { link, .. } if *link == config.base_frame => "base_frame",
         KinematicsError::UnknownLink { .. } => "ee_frame",
         KinematicsError::NoChain { .. } => "ee_frame",
-        KinematicsError::JointMismatch { .. } => "arm.joints",
+        KinematicsError::JointMismatch { .. } | KinematicsError::JointCount { .. } => "arm.joints",
+        _ => "urdf",
     };
     config.error(key, format!("{e} (URDF {})", config.urdf.display()))
 }
@@ -114,7 +115,7 @@ impl RealConnector {
     pub fn start(config: Config, node: &GapNode) -> Result<RealConnector, ConnectorError> {
         let urdf = std::fs::read_to_string(&config.urdf)
             .map_err(|e| config.error("urdf", format!("cannot read {}: {e}", config.urdf.display())))?;
-        let chain = Chain::from_urdf_str(&urdf, &config.base_frame, &config.ee_frame, &config.arm.joints)
+        let chain = Chain::from_urdf_str_ordered(&urdf, &config.base_frame, &config.ee_frame, &config.arm.joints)
             .map_err(|e| kin_error(&config, e))?;
         let n = chain.dof();
         if let Some(home) = &config.arm.home {
@@ -430,7 +431,7 @@ impl Inner {
     /// `robot.*` IK: the EE frame to `target` (base frame), seeded from `seed`.
     pub fn ik(&self, tool: &str, target: &Isometry3<f64>, seed: &[f64]) -> Result<Vec<f64>, ToolError> {
         self.chain
-            .solve_ik(target, seed, self.config.arm.home.as_deref(), &self.ik)
+            .solve_ik(target, &Isometry3::identity(), seed, self.config.arm.home.as_deref(), &self.ik)
             .map(|s| s.joints)
             .map_err(|e| ToolError::of_kind(FailureKind::Planning, tool, format!("Target pose is unreachable: {e}")))
     }
@@ -570,7 +571,7 @@ impl Inner {
             let wp = Isometry3::from_parts(Translation3::from(p), r);
             let sol = self
                 .chain
-                .solve_ik(&wp, &seed, None, &opts)
+                .solve_ik(&wp, &Isometry3::identity(), &seed, None, &opts)
                 .map_err(|e| planning(format!("Target pose is unreachable: Cartesian waypoint {i}/{n}: {e}")))?;
             let jump = sol.joints.iter().zip(&seed).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
             if jump > m.max_joint_jump_rad {

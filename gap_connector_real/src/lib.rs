@@ -14,7 +14,8 @@
 //!
 //! The pieces:
 //! - [`config`]: the YAML schema ([`Config::load`]; unknown keys are errors naming file and key);
-//! - [`kinematics`]: the URDF chain, FK, Jacobian and damped-least-squares IK ([`Chain`]);
+//! - kinematics: the URDF chain, FK, Jacobian and damped-least-squares IK are
+//!   `gap_kinematics`' [`Chain`] (the simulator's own implementation);
 //! - [`trajectory`]: minimum-jerk time parameterisation within joint velocity and acceleration
 //!   limits, and the `FollowJointTrajectory` goal;
 //! - [`action`]: goals that survive lost DDS requests and are cancelled with their caller;
@@ -36,7 +37,7 @@
 //! let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
 //! let config = Config::load(&dir.join("franka_fr3.yaml")).unwrap();
 //! let urdf = std::fs::read_to_string(&config.urdf).unwrap();
-//! let chain = Chain::from_urdf_str(&urdf, &config.base_frame, &config.ee_frame, &config.arm.joints).unwrap();
+//! let chain = Chain::from_urdf_str_ordered(&urdf, &config.base_frame, &config.ee_frame, &config.arm.joints).unwrap();
 //! let hand = chain.fk(config.arm.home.as_deref().unwrap());
 //! assert!(hand.translation.z > 0.3, "the ready pose holds the hand above the base");
 //! ```
@@ -48,7 +49,6 @@ pub mod connector;
 pub mod error;
 pub mod images;
 pub mod io;
-pub mod kinematics;
 pub mod tf;
 pub mod tools;
 pub mod trajectory;
@@ -56,4 +56,4 @@ pub mod trajectory;
 pub use config::{Config, ConfigError};
 pub use connector::{RealConnector, attach};
 pub use error::ConnectorError;
-pub use kinematics::{Chain, IkOptions, IkSolution};
+pub use gap_kinematics::{Chain, IkOptions, IkSolution};

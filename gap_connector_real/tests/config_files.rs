@@ -8,7 +8,7 @@ use crate::common::*;
 
 fn chain_of(config: &Config) -> Chain {
     let urdf = std::fs::read_to_string(&config.urdf).expect("urdf");
-    Chain::from_urdf_str(&urdf, &config.base_frame, &config.ee_frame, &config.arm.joints).expect("chain")
+    Chain::from_urdf_str_ordered(&urdf, &config.base_frame, &config.ee_frame, &config.arm.joints).expect("chain")
 }
 
 /// A deterministic configuration inside both arms' limits.
@@ -42,7 +42,7 @@ fn sim_panda_urdf_is_the_sims() {
     let config = Config::load(&sim_config_path()).unwrap();
     let ours = chain_of(&config);
     let sim_urdf = std::fs::read_to_string(root().join("gap_connector_sim/assets/panda.urdf")).unwrap();
-    let sim = Chain::from_urdf_str(&sim_urdf, "panda_link0", "panda_hand", &config.arm.joints).unwrap();
+    let sim = Chain::from_urdf_str_ordered(&sim_urdf, "panda_link0", "panda_hand", &config.arm.joints).unwrap();
     assert_eq!(ours.limits(), sim.limits());
     let (lo, hi) = ours.limits();
     let fingers = HashMap::from([("panda_finger_joint1".to_string(), 0.02), ("panda_finger_joint2".to_string(), 0.02)]);
