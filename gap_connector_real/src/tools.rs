@@ -14,8 +14,8 @@
 
 use std::sync::Arc;
 
-use gap_core::robot_surface;
-use gap_core::{FnTool, Tool, ToolContext, ToolDescriptor, ToolError, Value, ValueMap};
+use gap_core::robot_surface::{self, Call};
+use gap_core::{FnTool, Tool, ToolContext, ToolDescriptor, ToolError, Value};
 use nalgebra::{Isometry3, Translation3};
 use serde_json::json;
 use tokio::time::Instant;
@@ -27,36 +27,21 @@ pub const SIM_STEP: &str = "sim_step";
 /// Guard tag of `robot.solve_ik`.
 pub const PLANNING: &str = "planning";
 
-/// One call's tool name and checked arguments.
-struct Call {
-    tool: String,
-    args: ValueMap,
+/// What the real connector reads from a call beyond [`Call`]'s shared vocabulary.
+trait RealCall {
+    /// A pose argument as an isometry (base frame).
+    fn pose(&self, key: &str) -> Result<Isometry3<f64>, ToolError>;
+    /// `tcp_offset`, with null meaning the default `[0, 0, -0.1]`.
+    fn offset(&self) -> Result<[f64; 3], ToolError>;
+    /// A tolerance argument; ≤ 0 means the config's default.
+    fn tolerance(&self, inner: &Inner, key: &str) -> Result<f64, ToolError>;
+    /// Joint positions (arm order) from `{positions, names?}` or a bare list; with names,
+    /// matched by name. Values outside the URDF limits are clamped (as the sim does), with a
+    /// warning.
+    fn joints(&self, inner: &Inner, v: &Value) -> Result<Vec<f64>, ToolError>;
 }
 
-impl Call {
-    fn arg_error(&self, detail: impl Into<String>) -> ToolError {
-        ToolError::argument(&self.tool, detail)
-    }
-
-    fn value(&self, key: &str) -> Result<&Value, ToolError> {
-        self.args.get(key).ok_or_else(|| self.arg_error(format!("missing parameter '{key}'")))
-    }
-
-    fn f64(&self, key: &str) -> Result<f64, ToolError> {
-        self.value(key)?
-            .as_f64()
-            .filter(|v| v.is_finite())
-            .ok_or_else(|| self.arg_error(format!("'{key}' must be a finite number")))
-    }
-
-    fn bool(&self, key: &str) -> Result<bool, ToolError> {
-        self.value(key)?.as_bool().ok_or_else(|| self.arg_error(format!("'{key}' must be true or false")))
-    }
-
-    fn str(&self, key: &str) -> Result<&str, ToolError> {
-        self.value(key)?.as_str().ok_or_else(|| self.arg_error(format!("'{key}' must be a string")))
-    }
-
+impl RealCall for Call {
     fn pose(&self, key: &str) -> Result<Isometry3<f64>, ToolError> {
         pose_iso(self.value(key)?).ok_or_else(|| {
             self.arg_error(format!(
@@ -65,36 +50,19 @@ impl Call {
         })
     }
 
-    /// `tcp_offset`: null (the default `[0, 0, -0.1]`) or `{x, y, z}` / `[x, y, z]` m.
-    fn tcp_offset(&self) -> Result<[f64; 3], ToolError> {
-        match self.args.get("tcp_offset") {
-            None | Some(Value::Null) => Ok(DEFAULT_TCP_OFFSET),
-            Some(v) => gap_core::types::Vec3::from_value(v)
-                .filter(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
-                .map(|p| [p.x, p.y, p.z])
-                .ok_or_else(|| self.arg_error("'tcp_offset' must be null, {x, y, z} or [x, y, z] (metres)")),
+    fn offset(&self) -> Result<[f64; 3], ToolError> {
+        match self.tcp_offset()? {
+            None => Ok(DEFAULT_TCP_OFFSET),
+            Some(o) if o.iter().all(|v| v.is_finite()) => Ok(o),
+            Some(_) => Err(self.tcp_offset_error()),
         }
     }
 
-    fn check_arm(&self) -> Result<(), ToolError> {
-        match self.args.get("arm_id").map(Value::as_i64) {
-            None | Some(Some(0)) => Ok(()),
-            Some(other) => Err(self.arg_error(format!(
-                "arm_id {} does not exist; this robot has one arm (arm_id 0)",
-                other.map_or_else(|| "?".into(), |v| v.to_string())
-            ))),
-        }
-    }
-
-    /// A tolerance argument; ≤ 0 means the config's default.
     fn tolerance(&self, inner: &Inner, key: &str) -> Result<f64, ToolError> {
         let t = self.f64(key)?;
         Ok(if t > 0.0 { t } else { inner.config.default_tolerance_rad() })
     }
 
-    /// Joint positions (arm order) from `{positions, names?}` or a bare list; with names,
-    /// matched by name. Values outside the URDF limits are clamped (as the sim does), with a
-    /// warning.
     fn joints(&self, inner: &Inner, v: &Value) -> Result<Vec<f64>, ToolError> {
         let positions = v.get("positions").unwrap_or(v);
         let q = positions.to_f64_vec().ok_or_else(|| {
@@ -310,7 +278,7 @@ async fn get_gripper(inner: Arc<Inner>, c: Call) -> Result<Value, ToolError> {
 async fn go_to_pose(inner: Arc<Inner>, ctx: ToolContext, c: Call) -> Result<Value, ToolError> {
     c.check_arm()?;
     let pose = c.pose("pose")?;
-    let [x, y, z] = c.tcp_offset()?;
+    let [x, y, z] = c.offset()?;
     let hand = pose * Translation3::new(x, y, z);
     let up = c.f64("z_approach")?;
     let above = (up > 0.0).then(|| Translation3::new(0.0, 0.0, up) * hand);
@@ -375,7 +343,7 @@ async fn gripper(inner: Arc<Inner>, ctx: ToolContext, c: Call, way: Grip) -> Res
 
 async fn solve_ik(inner: Arc<Inner>, c: Call) -> Result<Value, ToolError> {
     c.check_arm()?;
-    let [x, y, z] = c.tcp_offset()?;
+    let [x, y, z] = c.offset()?;
     let target = c.pose("pose")? * Translation3::new(x, y, z);
     let seed = inner.arm_joints(&c.tool).await?;
     let q = inner.ik(&c.tool, &target, &seed)?;

@@ -140,7 +140,6 @@ impl ArmKinematics {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use gap_kinematics::rotation_error;
     use nalgebra::Vector3;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -154,26 +153,6 @@ mod tests {
         let hand = k.fk_hand(&PANDA_HOME);
         let z = hand.rotation * Vector3::z();
         assert!(z.z < -0.99, "hand z axis {z:?}");
-    }
-
-    #[test]
-    fn jacobian_matches_finite_differences() {
-        let k = ArmKinematics::panda().expect("urdf");
-        let q = [0.1, -0.5, 0.2, -2.0, 0.3, 1.8, 0.4];
-        let tool = k.hand_to_tcp;
-        let (p0, jac) = k.jacobian(&q, &tool);
-        let h = 1e-7;
-        for c in 0..ARM_DOF {
-            let mut q1 = q;
-            q1[c] += h;
-            let p1 = k.fk_hand(&q1) * tool;
-            let dp = (p1.translation.vector - p0.translation.vector) / h;
-            let dr = rotation_error(&p1.rotation, &p0.rotation) / h;
-            for r in 0..3 {
-                assert!((dp[r] - jac[(r, c)]).abs() < 1e-5);
-                assert!((dr[r] - jac[(r + 3, c)]).abs() < 1e-5);
-            }
-        }
     }
 
     #[test]

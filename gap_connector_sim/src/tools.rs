@@ -9,7 +9,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use gap_core::robot_surface;
+use gap_core::robot_surface::{self, Call};
 use gap_core::{FnTool, Tool, ToolDescriptor, ToolError, Value, ValueMap};
 use serde_json::json;
 
@@ -17,7 +17,7 @@ use crate::camera::RenderRequest;
 use crate::connector::{SimHandle, SimState};
 use crate::pose::Pose;
 use crate::sim::Sim;
-use crate::values::{arm_value, camera_value, pose_from, pose_value, tool_error, vec3_from};
+use crate::values::{arm_value, camera_value, pose_from, pose_value, tool_error};
 
 /// Guard tag of the motion and stepping tools.
 pub const SIM_STEP: &str = "sim_step";
@@ -26,67 +26,19 @@ pub const PLANNING: &str = "planning";
 /// Tag of ground-truth oracles, kept out of LLM catalogs.
 pub const PRIVILEGED: &str = "privileged";
 
-/// One tool call as a body sees it: the tool name (for errors) and the checked arguments.
-pub(crate) struct Call {
-    pub tool: String,
-    pub args: ValueMap,
+/// What the simulator reads from a call beyond [`Call`]'s shared vocabulary.
+trait SimCall {
+    /// A pose argument as the simulator's [`Pose`].
+    fn pose(&self, key: &str) -> Result<Pose, ToolError>;
+    /// A simulator error as this tool's error.
+    fn sim_error(&self, e: crate::error::SimError) -> ToolError;
 }
 
-impl Call {
-    fn arg_error(&self, detail: impl Into<String>) -> ToolError {
-        ToolError::argument(&self.tool, detail)
-    }
-
-    fn value(&self, key: &str) -> Result<&Value, ToolError> {
-        self.args.get(key).ok_or_else(|| self.arg_error(format!("missing parameter '{key}'")))
-    }
-
-    fn f64(&self, key: &str) -> Result<f64, ToolError> {
-        self.value(key)?
-            .as_f64()
-            .filter(|v| v.is_finite())
-            .ok_or_else(|| self.arg_error(format!("'{key}' must be a finite number")))
-    }
-
-    /// A step count; zero or negative means "the default" (0).
-    fn steps(&self, key: &str) -> Result<usize, ToolError> {
-        let v = self.value(key)?.as_i64();
-        let v = v.ok_or_else(|| self.arg_error(format!("'{key}' must be an integer")))?;
-        Ok(usize::try_from(v).unwrap_or(0))
-    }
-
-    fn bool(&self, key: &str) -> Result<bool, ToolError> {
-        self.value(key)?.as_bool().ok_or_else(|| self.arg_error(format!("'{key}' must be true or false")))
-    }
-
-    fn str(&self, key: &str) -> Result<&str, ToolError> {
-        self.value(key)?.as_str().ok_or_else(|| self.arg_error(format!("'{key}' must be a string")))
-    }
-
+impl SimCall for Call {
     fn pose(&self, key: &str) -> Result<Pose, ToolError> {
         pose_from(self.value(key)?).ok_or_else(|| {
             self.arg_error(format!("'{key}' must be a pose {{position: {{x, y, z}}, rotation: {{w, x, y, z}}}}"))
         })
-    }
-
-    /// `tcp_offset`: null (the default) or `{x, y, z}` / `[x, y, z]` metres in the EE frame.
-    fn tcp_offset(&self) -> Result<Option<[f64; 3]>, ToolError> {
-        match self.args.get("tcp_offset") {
-            None | Some(Value::Null) => Ok(None),
-            Some(v) => vec3_from(v)
-                .map(Some)
-                .ok_or_else(|| self.arg_error("'tcp_offset' must be null, {x, y, z} or [x, y, z] (metres)")),
-        }
-    }
-
-    fn check_arm(&self) -> Result<(), ToolError> {
-        match self.args.get("arm_id").map(Value::as_i64) {
-            None | Some(Some(0)) => Ok(()),
-            Some(other) => Err(self.arg_error(format!(
-                "arm_id {} does not exist; this robot has one arm (arm_id 0)",
-                other.map_or_else(|| "?".into(), |v| v.to_string())
-            ))),
-        }
     }
 
     fn sim_error(&self, e: crate::error::SimError) -> ToolError {

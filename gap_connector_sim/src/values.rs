@@ -28,11 +28,6 @@ pub fn vec3_value(p: [f64; 3]) -> Value {
     Vec3 { x: p[0], y: p[1], z: p[2] }.to_value()
 }
 
-/// A point from `{x, y, z}` or `[x, y, z]`.
-pub fn vec3_from(v: &Value) -> Option<[f64; 3]> {
-    Vec3::from_value(v).map(|p| [p.x, p.y, p.z])
-}
-
 /// Maps a simulator error to the tool error graphs route on: unreachable poses are
 /// `PlanningFailed`, bad values are argument errors, an interrupted motion is a cancellation.
 pub fn tool_error(tool: &str, e: SimError) -> ToolError {
