@@ -102,16 +102,7 @@ impl FrameTree {
             let Some(q) = names.iter().position(|n| *n == j.name).and_then(|i| positions.get(i)) else {
                 continue;
             };
-            let motion = match j.kind {
-                JointKind::Revolute => {
-                    Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_scaled_axis(j.axis * *q))
-                }
-                JointKind::Prismatic => {
-                    Isometry3::from_parts(Translation3::from(j.axis * *q), UnitQuaternion::identity())
-                }
-                JointKind::Fixed => Isometry3::identity(),
-            };
-            out.push(stamped(stamp, &j.parent, &j.child, &(j.origin * motion)));
+            out.push(stamped(stamp, &j.parent, &j.child, &(j.origin * j.motion(*q))));
         }
         out
     }
