@@ -21,7 +21,8 @@
 //! as the reserved `robot.*` / `sim.*` tools of gap_core's `ToolRegistry` ([`connector`],
 //! [`tools`]), plus the camera-based `perception.locate_object` ([`perception`]); its
 //! [`SimConnector::world_source`] feeds checkpoints ([`world_view`]). The executor never depends
-//! on this crate. [`kinematics`] is usable on its own (URDF FK/IK with nalgebra).
+//! on this crate. [`kinematics`] is the Panda's 7-joint chain on `gap_kinematics` (URDF FK/IK,
+//! shared with the real connector).
 //!
 //! Recording: [`Sim::set_recording`] (or [`SimConnector::attach_recording`], or the world
 //! source's `attach_sink`) sends every control step's joint states, tf, applied action and
