@@ -124,6 +124,9 @@ pub struct CallToolRequest {
     pub args_json: String,
     /// Optional msgpack map merged over `args_json` (for images and other large arrays).
     pub args_msgpack: Bytes,
+    /// Idempotency key: `""` = none; else unique per call of one client, and a server answers
+    /// a repeat of an answered or running `(client, call_id)` with that call's response.
+    pub call_id: String,
 }
 
 /// Response of `gap_msgs/srv/CallTool`.

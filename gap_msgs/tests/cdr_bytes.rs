@@ -330,7 +330,9 @@ fn cases() -> Vec<Case> {
             tool: "robot.move_to".into(),
             args_json: r#"{"pose":{"position":[0.4,0,0.3]}}"#.into(),
             args_msgpack: Bytes(vec![0x81, 0xa1, 0x61, 0x01, 0xff]),
+            call_id: "5f0c2b1e-8d4a-4f7e-9b3a-2c6d1e0f9a87".into(),
         }),
+        case(CallToolRequest { tool: "robot.get_ee_pose".into(), ..Default::default() }),
         case(CallToolResponse {
             ok: false,
             result_json: String::new(),

@@ -15,6 +15,8 @@
 //!   n-d arrays, bytes and lists of ≥ 100 elements);
 //! - [`tool_server`]: [`tool_server::serve_registry`] — one `CallTool` service per tool at
 //!   `/gap/tool/<namespace>/<function>` and a latched `ToolCatalog` on `/gap/tool_catalog`;
+//! - [`call_book`]: the running and answered calls of one service, by `(client, call_id)`, so
+//!   that a resent request is answered from its first run;
 //! - [`remote_tools`]: [`remote_tools::discover`] and [`remote_tools::register_remote`] — other
 //!   nodes' tools as `gap_core::Tool`s with timeouts, one resend of a lost first request,
 //!   cancellation and typed errors.
@@ -32,6 +34,7 @@
 //! the DDS names, the mappings and interoperability with other DDS implementations.
 
 pub mod args;
+pub mod call_book;
 pub mod codec;
 pub mod diagnostics;
 pub mod lifecycle;

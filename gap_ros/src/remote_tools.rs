@@ -6,10 +6,12 @@
 //! each [`ToolInfo`] in a [`RemoteTool`] whose `call`:
 //! 1. waits (bounded) until the service's DDS endpoints are discovered, else fails with
 //!    "no server ... appeared";
-//! 2. sends the request; a client that has never had an answer resends **once** when no reply
-//!    came within [`RemoteOptions::retry_after`] — the first request right after discovery can
-//!    be lost, and gap servers answer a duplicate of a running request from that run, so a
-//!    slow tool is not run twice;
+//! 2. sends the request with a fresh `call_id` ([`new_call_id`]); a client that has never had an
+//!    answer resends it **once**, same id, when no reply came within
+//!    [`RemoteOptions::retry_after`] — the first request right after discovery can be lost. A gap
+//!    server answers a repeat of a call id it is running or has answered from that call, so the
+//!    tool runs once even when the first copy had already run (its reply lost or late): a motion
+//!    or an applied action chunk is never applied twice;
 //! 3. waits for the reply until the per-call timeout ([`RemoteOptions::call_timeout`], per
 //!    tool in [`RemoteOptions::timeouts`]) and returns [`ToolError::Timeout`] naming the
 //!    service and that its node may have died — it never hangs;
@@ -174,6 +176,11 @@ impl RemoteTool {
     }
 }
 
+/// A `call_id` for one call: a random (v4) UUID, unique across clients and restarts.
+pub fn new_call_id() -> String {
+    uuid::Uuid::new_v4().to_string()
+}
+
 fn secs(d: Duration) -> String {
     let s = d.as_secs_f64();
     if s.fract() == 0.0 { format!("{s:.0} s") } else { format!("{s:.2} s") }
@@ -224,7 +231,12 @@ impl Tool for RemoteTool {
                 }
                 // 2. Send (and resend once if a fresh client got no reply).
                 let (args_json, args_msgpack) = codec::split(&Value::Map(args));
-                let request = CallToolRequest { tool: name.clone(), args_json, args_msgpack: args_msgpack.into() };
+                let request = CallToolRequest {
+                    tool: name.clone(),
+                    args_json,
+                    args_msgpack: args_msgpack.into(),
+                    call_id: new_call_id(),
+                };
                 let send_failed =
                     |e| ToolError::failed(&name, format!("sending the request to {service} failed: {e:?}"));
                 let mut id = pooled.client.async_send_request(Wire(request.clone())).await.map_err(send_failed)?;

@@ -20,9 +20,12 @@
 //! `ToolError::type_name()`, or `BadRequest`) and `error_message`.
 //!
 //! **Duplicates.** Clients resend a first request that got no reply (a request sent right after
-//! discovery can be lost). So that a slow tool does not run twice, a request identical to one
-//! still running (same client, same tool and arguments) is not run again: it gets the running
-//! call's response.
+//! discovery can be lost), so a request can arrive twice, also after its first copy has run. A
+//! request with a `call_id` whose `(client, call_id)` is running or was answered gets that call's
+//! response and does not run the tool again; answered calls are kept for a bounded time and
+//! size (see [`crate::call_book`], which says why those bounds). Without a call id, a request
+//! identical to one still running (same client, same tool and arguments) shares its run; once
+//! answered, an identical request runs again.
 //!
 //! **Withdrawing.** A managed node serves its tools only while active: [`ToolServer::withdraw`]
 //! removes the services and publishes an empty catalog for the node (newer than the full one,
@@ -32,11 +35,9 @@
 //! Jazzy default RMW) unless `RMW_IMPLEMENTATION=rmw_cyclonedds_cpp`, which needs
 //! `ServiceMapping::Cyclone`.
 
-use std::collections::HashMap;
-use std::collections::hash_map::DefaultHasher;
-use std::hash::{Hash, Hasher};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::Instant;
 
 use futures::StreamExt;
 use gap_core::{CancellationToken, ToolContext, ToolDescriptor, ToolRegistry};
@@ -44,8 +45,9 @@ use gap_msgs::builtin_interfaces::Time;
 use gap_msgs::gap::srv::CallTool;
 use gap_msgs::gap::{CallToolRequest, CallToolResponse, ToolCatalog, ToolInfo};
 use ros2_client::service::ServiceMapping;
-use ros2_client::{Publisher, RmwRequestId, Server};
+use ros2_client::{Publisher, Server};
 
+use crate::call_book::{Admission, CallBook, Limits};
 use crate::codec;
 use crate::node::{GapNode, NodeError, Wire, qos};
 
@@ -151,7 +153,7 @@ impl ToolServer {
     }
 
     /// How many calls its tools have run to the end (answered with a result or an error;
-    /// a duplicate request answered from a running call does not count again).
+    /// a duplicate request answered from a running or answered call does not count again).
     pub fn calls_served(&self) -> u64 {
         self.calls_served.load(Ordering::Relaxed)
     }
@@ -212,15 +214,6 @@ pub fn serve_registry(
     Ok(ToolServer { catalog, publisher, cancel, tasks, calls_served })
 }
 
-/// Requests being run: key → the ids waiting for the response.
-type InFlight = Arc<Mutex<HashMap<(ros2_client::Gid, u64), Vec<RmwRequestId>>>>;
-
-fn request_key(id: &RmwRequestId, req: &CallToolRequest) -> (ros2_client::Gid, u64) {
-    let mut h = DefaultHasher::new();
-    (&req.tool, &req.args_json, &req.args_msgpack.0).hash(&mut h);
-    (id.writer_gid, h.finish())
-}
-
 async fn serve_one(
     server: Arc<CallServer>,
     registry: Arc<ToolRegistry>,
@@ -228,7 +221,7 @@ async fn serve_one(
     cancel: CancellationToken,
     calls_served: Arc<AtomicU64>,
 ) {
-    let in_flight: InFlight = Arc::default();
+    let book = Arc::new(Mutex::new(CallBook::new(Limits::default())));
     let requests = server.receive_request_stream();
     futures::pin_mut!(requests);
     while let Some(next) = requests.next().await {
@@ -239,22 +232,27 @@ async fn serve_one(
                 continue;
             }
         };
-        let key = request_key(&id, &req);
-        {
-            let mut map = in_flight.lock().unwrap_or_else(|p| p.into_inner());
-            if let Some(waiting) = map.get_mut(&key) {
-                tracing::debug!("{tool}: duplicate of a running request, answering both with one run");
-                waiting.push(id);
+        let admission = book.lock().unwrap_or_else(|p| p.into_inner()).admit(id, &req, Instant::now());
+        let key = match admission {
+            Admission::Run(key) => key,
+            Admission::Joined => {
+                tracing::debug!("{tool}: duplicate of a running call, answering both with one run");
                 continue;
             }
-            map.insert(key, vec![id]);
-        }
-        let (server, registry, tool, cancel, in_flight, served) =
-            (server.clone(), registry.clone(), tool.clone(), cancel.clone(), in_flight.clone(), calls_served.clone());
+            Admission::Answer(response) => {
+                tracing::debug!("{tool}: call '{}' already answered, answering again without running", req.call_id);
+                if let Err(e) = server.async_send_response(id, Wire(response)).await {
+                    tracing::warn!("{tool}: sending the response failed: {e:?}");
+                }
+                continue;
+            }
+        };
+        let (server, registry, tool, cancel, book, served) =
+            (server.clone(), registry.clone(), tool.clone(), cancel.clone(), book.clone(), calls_served.clone());
         tokio::spawn(async move {
             let response = handle(&registry, &tool, req, cancel).await;
             served.fetch_add(1, Ordering::Relaxed);
-            let ids = in_flight.lock().unwrap_or_else(|p| p.into_inner()).remove(&key).unwrap_or_default();
+            let ids = book.lock().unwrap_or_else(|p| p.into_inner()).finish(&key, &response, Instant::now());
             for id in ids {
                 if let Err(e) = server.async_send_response(id, Wire(response.clone())).await {
                     tracing::warn!("{tool}: sending the response failed: {e:?}");

@@ -18,6 +18,7 @@ use gap_ros::args::{self, RosArgs};
 use gap_ros::node::GapNode;
 use gap_ros::remote_tools::{self, RemoteOptions};
 
+mod call_ids;
 mod managed_node;
 mod qos_mismatch;
 mod rosout_clock;
