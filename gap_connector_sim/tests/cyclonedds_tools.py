@@ -16,14 +16,18 @@ the reply, and the client keeps the replies that carry its own guid and matches 
 by seq. The IDL structs below therefore start with those two fields. The server must use the same
 mapping: start sim_node with `RMW_IMPLEMENTATION=rmw_cyclonedds_cpp`.
 
-Usage: cyclonedds_tools.py DOMAIN [SECONDS]. Prints one JSON line for the catalog and one per
-call (the decoded reply).
+Each request carries a fresh `call_id` (kept on resends); a last check sends one id three times
+(see `call_id_check`).
+
+Usage: cyclonedds_tools.py DOMAIN [SECONDS]. Prints one JSON line for the catalog, one per
+call (the decoded reply) and one for the call_id check.
 """
 
 import json
 import sys
 from pathlib import Path
 import time
+import uuid
 from dataclasses import dataclass
 from typing import Optional
 
@@ -65,6 +69,7 @@ class CallToolRequest(IdlStruct, typename="gap_msgs::srv::dds_::CallTool_Request
     tool: str
     args_json: str
     args_msgpack: t.sequence[t.uint8]
+    call_id: str
 
 
 @dataclass
@@ -104,8 +109,11 @@ class Client:
     def matched(self) -> bool:
         return bool(self.writer.get_matched_subscriptions()) and bool(self.reader.get_matched_publications())
 
-    def call(self, tool: str, args: dict, deadline: float, attempt_secs: float = 5.0) -> Optional[CallToolResponse]:
-        """Sends the request (again, with a new seq, if no reply comes within attempt_secs)."""
+    def call(self, tool: str, args: dict, deadline: float, attempt_secs: float = 5.0,
+             call_id: Optional[str] = None) -> Optional[CallToolResponse]:
+        """Sends the request (again, with a new seq and the same call_id, if no reply comes within
+        attempt_secs). Each call gets a fresh call_id unless one is given."""
+        call_id = str(uuid.uuid4()) if call_id is None else call_id
         while time.monotonic() < deadline and not self.matched():
             time.sleep(0.02)
         # Our reader may be matched before the server's writer has matched it.
@@ -113,7 +121,7 @@ class Client:
         while time.monotonic() < deadline:
             self.seq += 1
             self.writer.write(CallToolRequest(client_guid=self.guid, seq=self.seq, tool=tool,
-                                              args_json=json.dumps(args), args_msgpack=[]))
+                                              args_json=json.dumps(args), args_msgpack=[], call_id=call_id))
             give_up = min(deadline, time.monotonic() + attempt_secs)
             while time.monotonic() < give_up:
                 for reply in self.reader.take(N=10):
@@ -189,7 +197,24 @@ def main() -> int:
         reply = client.call(tool, {}, deadline)
         print(json.dumps(reply_line(tool, reply, time.monotonic() - start)), flush=True)
         all_ok = all_ok and reply is not None and reply.ok
-    return 0 if all_ok else 1
+    line = call_id_check(Client(dp, services["robot.get_ee_pose"]), deadline)
+    print(json.dumps(line), flush=True)
+    return 0 if all_ok and line["replied"] else 1
+
+
+def call_id_check(client: Client, deadline: float) -> dict:
+    """One call_id three times from one client: the repeat is answered from the first call, and
+    the id reused for other arguments is refused (what a server that ignored the id would run)."""
+    call_id = str(uuid.uuid4())
+    first = client.call("robot.get_ee_pose", {}, deadline, call_id=call_id)
+    repeat = client.call("robot.get_ee_pose", {}, deadline, call_id=call_id)
+    reused = client.call("robot.get_ee_pose", {"arm": 1}, deadline, call_id=call_id)
+    if first is None or repeat is None or reused is None:
+        return {"check": "call_id", "replied": False}
+    return {"check": "call_id", "replied": True, "first_ok": first.ok,
+            "repeat_identical": (repeat.ok, repeat.result_json) == (first.ok, first.result_json),
+            "reused_ok": reused.ok, "reused_error_type": reused.error_type,
+            "reused_error_message": reused.error_message}
 
 
 if __name__ == "__main__":

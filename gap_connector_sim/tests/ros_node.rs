@@ -445,7 +445,8 @@ fn run_python_peer_args(script: &str, domain: u16, args: &[&str]) -> Vec<serde_j
 /// in the payload (`sim_node` runs with `RMW_IMPLEMENTATION=rmw_cyclonedds_cpp`, so it serves
 /// with `ServiceMapping::Cyclone`). The observation reply (~1.1 MB of msgpack) is a fragmented
 /// reliable sample with inline QoS, which the rustdds patch made readable to other DDS
-/// implementations.
+/// implementations. One `call_id` sent three times: the repeat is answered from the first call
+/// and the id reused with other arguments is refused.
 #[test]
 fn python_cyclonedds_peer_calls_tools_with_the_rmw_cyclonedds_mapping() {
     let lease = DomainLease::take();
@@ -485,6 +486,17 @@ fn python_cyclonedds_peer_calls_tools_with_the_rmw_cyclonedds_mapping() {
         assert_eq!(c["segmentation"]["bytes"], 200_704, "{c}");
         assert_eq!(c["rgb"]["ndarray"], true, "{c}");
     }
+
+    // call_id through the Cyclone header: the server keys calls by this client and reads the id.
+    let ids = line("check", "call_id");
+    assert_eq!((&ids["replied"], &ids["first_ok"]), (&serde_json::json!(true), &serde_json::json!(true)), "{ids}");
+    assert_eq!(ids["repeat_identical"], true, "{ids}");
+    assert_eq!(
+        (&ids["reused_ok"], ids["reused_error_type"].as_str()),
+        (&serde_json::json!(false), Some("BadRequest")),
+        "{ids}"
+    );
+    assert!(ids["reused_error_message"].as_str().is_some_and(|m| m.contains("was already used")), "{ids}");
 }
 
 /// The node name and namespace given by `__node` / `__ns` are what other DDS implementations

@@ -193,16 +193,11 @@ impl PolicyService {
         endpoint: PolicyEndpoint,
     ) -> Result<(Arc<ToolRegistry>, String), String> {
         let mut registry = ToolRegistry::new();
-        // Never resend: a resent `sim.apply_policy_action` whose first copy already ran applies
-        // the action twice (the server only merges copies of a request still running), and an
-        // open-loop replay is then another episode. The services were discovered at configure,
-        // long before the first call, so a lost first request is not expected.
-        let options = RemoteOptions {
-            call_timeout: CONNECTOR_CALL_TIMEOUT,
-            retry_after: CONNECTOR_CALL_TIMEOUT,
-            mapping: self.mapping,
-            ..Default::default()
-        };
+        // The default resend of an unanswered first request is safe: the resend carries the
+        // call's `call_id`, so a `sim.apply_policy_action` whose first copy already ran is
+        // answered from that run, not applied twice.
+        let options =
+            RemoteOptions { call_timeout: CONNECTOR_CALL_TIMEOUT, mapping: self.mapping, ..Default::default() };
         remote_tools::register_remote(&mut registry, &self.node, &connector.tools, Provider::Builtin, options)
             .map_err(|e| format!("registering the connector's tools: {e}"))?;
         let tool = NodeRunTool::new(policy, endpoint, self.stats.clone());
