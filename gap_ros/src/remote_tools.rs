@@ -11,7 +11,8 @@
 //!    [`RemoteOptions::retry_after`] — the first request right after discovery can be lost. A gap
 //!    server answers a repeat of a call id it is running or has answered from that call, so the
 //!    tool runs once even when the first copy had already run (its reply lost or late): a motion
-//!    or an applied action chunk is never applied twice;
+//!    or an applied action chunk is never applied twice. The reply to either copy is taken (a
+//!    service withdrawn between the two answers only the first);
 //! 3. waits for the reply until the per-call timeout ([`RemoteOptions::call_timeout`], per
 //!    tool in [`RemoteOptions::timeouts`]) and returns [`ToolError::Timeout`] naming the
 //!    service and that its node may have died — it never hangs;
@@ -176,6 +177,41 @@ impl RemoteTool {
     }
 }
 
+/// How often a client that has resent looks for the reply to either copy.
+const RESENT_POLL: Duration = Duration::from_millis(10);
+
+/// Sends `request` to `service` and waits for its reply. With `resend_after`, an unanswered
+/// request is sent once more (same `call_id`) after that long, and the reply to either copy is
+/// taken: the server may answer only the first (the second reached a service withdrawn
+/// meanwhile) or only the second (the first was lost). The error is a sentence naming the step.
+async fn exchange(
+    client: &CallClient,
+    service: &str,
+    request: CallToolRequest,
+    resend_after: Option<Duration>,
+) -> Result<CallToolResponse, String> {
+    let send_failed = |e| format!("sending the request to {service} failed: {e:?}");
+    let read_failed = |e| format!("reading the reply from {service} failed: {e:?}");
+    let first = client.async_send_request(Wire(request.clone())).await.map_err(send_failed)?;
+    let Some(after) = resend_after else {
+        return client.async_receive_response(first).await.map(|Wire(r)| r).map_err(read_failed);
+    };
+    // Dropping the receive on timeout loses nothing: a reply is taken and returned in one step.
+    if let Ok(reply) = tokio::time::timeout(after, client.async_receive_response(first)).await {
+        return reply.map(|Wire(r)| r).map_err(read_failed);
+    }
+    tracing::debug!("{}: no reply from {service} yet, resending once (call_id {})", request.tool, request.call_id);
+    let second = client.async_send_request(Wire(request)).await.map_err(send_failed)?;
+    // ros2-client's receive waits for one request id and drops the others, so poll for either.
+    loop {
+        match client.receive_response().map_err(read_failed)? {
+            Some((id, Wire(resp))) if id == first || id == second => return Ok(resp),
+            Some(_) => {}
+            None => tokio::time::sleep(RESENT_POLL).await,
+        }
+    }
+}
+
 /// A `call_id` for one call: a random (v4) UUID, unique across clients and restarts.
 pub fn new_call_id() -> String {
     uuid::Uuid::new_v4().to_string()
@@ -237,26 +273,11 @@ impl Tool for RemoteTool {
                     args_msgpack: args_msgpack.into(),
                     call_id: new_call_id(),
                 };
-                let send_failed =
-                    |e| ToolError::failed(&name, format!("sending the request to {service} failed: {e:?}"));
-                let mut id = pooled.client.async_send_request(Wire(request.clone())).await.map_err(send_failed)?;
-                let mut retry_at = fresh.then(|| tokio::time::Instant::now() + options.retry_after);
-                loop {
-                    tokio::select! {
-                        reply = pooled.client.async_receive_response(id) => {
-                            let Wire(resp) = reply.map_err(|e| {
-                                ToolError::failed(&name, format!("reading the reply from {service} failed: {e:?}"))
-                            })?;
-                            pooled.answered.store(true, Ordering::Release);
-                            return Ok(resp);
-                        }
-                        _ = tokio::time::sleep_until(retry_at.unwrap_or(deadline)), if retry_at.is_some() => {
-                            tracing::debug!("{name}: no reply from {service} yet, resending once");
-                            retry_at = None;
-                            id = pooled.client.async_send_request(Wire(request.clone())).await.map_err(send_failed)?;
-                        }
-                    }
-                }
+                let resp = exchange(&pooled.client, &service, request, fresh.then_some(options.retry_after))
+                    .await
+                    .map_err(|e| ToolError::failed(&name, e))?;
+                pooled.answered.store(true, Ordering::Release);
+                Ok(resp)
             };
             let result = tokio::select! {
                 r = call => r,

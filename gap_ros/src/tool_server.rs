@@ -29,7 +29,8 @@
 //!
 //! **Withdrawing.** A managed node serves its tools only while active: [`ToolServer::withdraw`]
 //! removes the services and publishes an empty catalog for the node (newer than the full one,
-//! so catalog readers drop the tools); serving again is a new [`serve_registry`].
+//! so catalog readers drop the tools); serving again is a new [`serve_registry`]. Calls running
+//! then are cancelled and still answered: their service goes away 2 s after the last answer.
 //!
 //! **Service mapping.** [`service_mapping_for`] picks `ServiceMapping::Enhanced` (Fast DDS, the
 //! Jazzy default RMW) unless `RMW_IMPLEMENTATION=rmw_cyclonedds_cpp`, which needs
@@ -133,6 +134,12 @@ fn now() -> Time {
     let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
     Time { sec: i32::try_from(d.as_secs()).unwrap_or(i32::MAX), nanosec: d.subsec_nanos() }
 }
+
+/// How long the task of a call answered after its service was withdrawn keeps the service's DDS
+/// entities. Dropping a writer right after a write loses the sample, and a withdrawn service
+/// lives on only in its running calls' tasks (a cancelled policy loop answers `Cancelled` after
+/// `deactivate`); 2 s covers the reliable protocol's repairs on a loaded machine.
+const ANSWER_GRACE: std::time::Duration = std::time::Duration::from_secs(2);
 
 type CallServer = crate::node::KeepsParticipant<Server<Wire<CallToolRequest>, Wire<CallToolResponse>>>;
 
@@ -250,6 +257,7 @@ async fn serve_one(
         let (server, registry, tool, cancel, book, served) =
             (server.clone(), registry.clone(), tool.clone(), cancel.clone(), book.clone(), calls_served.clone());
         tokio::spawn(async move {
+            let withdrawn = cancel.clone();
             let response = handle(&registry, &tool, req, cancel).await;
             served.fetch_add(1, Ordering::Relaxed);
             let ids = book.lock().unwrap_or_else(|p| p.into_inner()).finish(&key, &response, Instant::now());
@@ -258,6 +266,12 @@ async fn serve_one(
                     tracing::warn!("{tool}: sending the response failed: {e:?}");
                 }
             }
+            // A withdrawn service lives on in its running calls' tasks; the last one must not
+            // drop the DDS writer right after writing (the sample would never go out).
+            if withdrawn.is_cancelled() {
+                tokio::time::sleep(ANSWER_GRACE).await;
+            }
+            drop(server);
         });
     }
 }

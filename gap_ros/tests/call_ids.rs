@@ -192,3 +192,36 @@ async fn a_remote_tools_resend_runs_the_tool_once() {
     assert_eq!(second.get("run"), Some(&Value::Int(2)), "a new call with the same arguments runs");
     assert_eq!(server.calls_served(), 2);
 }
+
+/// A resend that reaches a service withdrawn meanwhile is never answered: the client takes the
+/// reply to the first copy (ros2-client's own receive would wait for the resend's reply only).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn after_a_resend_the_reply_to_the_first_copy_is_taken() {
+    let lease = gap_ros::testing::DomainLease::take();
+    let runs = Arc::new(AtomicU64::new(0));
+    let (_server_node, mut server) = serve(lease.id, runs.clone());
+    let node = GapNode::new("call_id_withdrawn", "/", RosArgs::default(), lease.id).unwrap();
+    let options = RemoteOptions {
+        retry_after: Duration::from_millis(400),
+        call_timeout: Duration::from_secs(8),
+        ..Default::default()
+    };
+    let mut registry = ToolRegistry::new();
+    remote_tools::register_remote(&mut registry, &node, &server.catalog().tools, Provider::Builtin, options).unwrap();
+    let registry = Arc::new(registry);
+    let pending = tokio::spawn({
+        let r = registry.clone();
+        let Value::Map(args) = Value::from(serde_json::json!({"secs": 1.0})) else { unreachable!() };
+        async move { r.call(ToolContext::new("t", r.clone(), CancellationToken::new()), "test.count", args).await }
+    });
+    let deadline = tokio::time::Instant::now() + PATIENCE;
+    while runs.load(Ordering::SeqCst) == 0 {
+        assert!(tokio::time::Instant::now() < deadline, "the first copy never ran");
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    // The tool ignores cancellation and answers after 1 s; the resend (at 400 ms) finds no reader.
+    server.withdraw().unwrap();
+    let out = pending.await.unwrap().expect("the first copy's reply");
+    assert_eq!(out.get("run"), Some(&Value::Int(1)));
+    assert_eq!(runs.load(Ordering::SeqCst), 1);
+}
