@@ -61,7 +61,8 @@ pub struct RemoteOptions {
     /// How long a call waits for the service to be discovered, within `call_timeout`
     /// (default 5 s).
     pub service_wait: Duration,
-    /// A client that has never had a reply resends once after this long (default 500 ms).
+    /// A client that has never had a reply resends once after this long (default 500 ms), with
+    /// the same `call_id`, so the server does not run the call twice.
     pub retry_after: Duration,
     /// A newly created client waits until it is this old before its first request, so the
     /// server has discovered it (default 250 ms).
