@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <depend>gap_core</depend>
+  <depend>gap_kinematics</depend>
   <depend>gap_ros</depend>
 
   <export>
