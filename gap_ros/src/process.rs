@@ -66,22 +66,29 @@ where
 
 /// The signals that stop a node: Ctrl-C (SIGINT) and SIGTERM.
 pub struct StopSignals {
-    term: Signal,
+    interrupt: Signal,
+    terminate: Signal,
 }
 
 impl StopSignals {
-    /// Installs the SIGTERM handler (Ctrl-C is tokio's own); call it before the node is ready.
+    /// Installs both handlers now (a node calls it before it reports ready), so that a signal
+    /// that comes before anything awaits [`StopSignals::recv`] is kept, not met by the default
+    /// action.
     pub fn install() -> Result<StopSignals, Failure> {
-        let term = signal(SignalKind::terminate())
-            .map_err(|e| Failure::Run(format!("installing the SIGTERM handler: {e}")))?;
-        Ok(StopSignals { term })
+        let install = |kind: SignalKind, name: &str| {
+            signal(kind).map_err(|e| Failure::Run(format!("installing the {name} handler: {e}")))
+        };
+        Ok(StopSignals {
+            interrupt: install(SignalKind::interrupt(), "SIGINT")?,
+            terminate: install(SignalKind::terminate(), "SIGTERM")?,
+        })
     }
 
     /// Resolves at the next Ctrl-C or SIGTERM.
     pub async fn recv(&mut self) {
         tokio::select! {
-            _ = tokio::signal::ctrl_c() => {}
-            _ = self.term.recv() => {}
+            _ = self.interrupt.recv() => {}
+            _ = self.terminate.recv() => {}
         }
     }
 }

@@ -36,7 +36,7 @@ fn main() -> ExitCode {
         }
     };
     let addr = format!("{}:{}", args.host, args.port);
-    match runtime.block_on(serve_demo_until(&args.demo, &addr, args.api_key, terminated())) {
+    match runtime.block_on(async { serve_demo_until(&args.demo, &addr, args.api_key, terminated()).await }) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
