@@ -102,16 +102,10 @@ async fn collect(args: &CollectArgs) -> Result<(), cli::CliError> {
         .await
         .map_err(|e| failed("recording")(e.to_string()))?;
 
+    let signals = gap_core::stop::StopSignals::install().map_err(|e| cli::CliError::Failed(e.to_string()))?;
     let cancel = CancellationToken::new();
-    let ctrl_c = {
-        let cancel = cancel.clone();
-        tokio::spawn(async move {
-            if tokio::signal::ctrl_c().await.is_ok() {
-                eprintln!("interrupted: ending this episode as failed and closing the bag");
-                cancel.cancel();
-            }
-        })
-    };
+    let ctrl_c =
+        signals.cancel_on_stop(cancel.clone(), Some("interrupted: ending this episode as failed and closing the bag"));
     let started = Instant::now();
     let mut successes = 0;
     let mut done = 0;
@@ -135,7 +129,7 @@ async fn collect(args: &CollectArgs) -> Result<(), cli::CliError> {
             quiet: true,
         };
         let t0 = Instant::now();
-        let finished = cli::execute(run, &setup, cancel.clone(), vec![observer]).await;
+        let finished = cli::execute(run, &setup, cancel.clone(), vec![observer], None).await;
         let (success, reason) = match &finished {
             Ok(f) if cancel.is_cancelled() => (false, format!("interrupted ({})", cli::status_word(&f.outcome))),
             Ok(f) => episode_success(f.outcome.success, f.task_check.as_ref()),

@@ -103,6 +103,12 @@ fn attach_sim() -> Option<AttachSim> {
     return None;
 }
 
+/// Ctrl-C and SIGTERM for a command that stops gracefully on them, installed now; `None` (with
+/// the reason on stderr) when they cannot be.
+fn stop_signals() -> Option<gap_core::stop::StopSignals> {
+    gap_core::stop::StopSignals::install().map_err(|e| eprintln!("error: {e}")).ok()
+}
+
 /// `gap skills`; `check` resolves allowed tools against the default simulator's registry.
 async fn skills_command(command: skills::SkillsCommand) -> u8 {
     let tools = match &command {

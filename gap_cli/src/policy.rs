@@ -14,7 +14,7 @@ use std::time::Duration;
 
 use gap_executor::policies::bundle_recipe;
 use gap_executor::skills::{BundleKind, Probe, SkillRegistry, readiness};
-use gap_policy_bridge::replay::{serve_demo_until, terminated};
+use gap_policy_bridge::replay::serve_demo_until;
 use gap_policy_bridge::{ManagerOptions, PolicyManager, PolicySource};
 
 use crate::check::gpu_present;
@@ -76,7 +76,8 @@ pub async fn run(command: PolicyCommand) -> u8 {
         PolicyCommand::Serve(args) => serve(args).await,
         PolicyCommand::Replay(args) => {
             let addr = format!("{}:{}", args.host, args.port);
-            match serve_demo_until(&args.demo, &addr, args.api_key, terminated()).await {
+            let Some(signals) = crate::stop_signals() else { return 1 };
+            match serve_demo_until(&args.demo, &addr, args.api_key, signals.stopped()).await {
                 Ok(()) => 0,
                 Err(e) => {
                     eprintln!("error: {e}");
@@ -147,7 +148,8 @@ async fn serve(args: ServeArgs) -> u8 {
     let starting = PolicyManager::start(vec![(args.name.clone(), PolicySource::Managed(recipe))], options);
     // One listener for the whole command: a Ctrl-C between two listeners would be lost (tokio
     // has replaced the default action by then).
-    let stop = terminated();
+    let Some(signals) = crate::stop_signals() else { return 1 };
+    let stop = signals.stopped();
     tokio::pin!(stop);
     let mut manager = tokio::select! {
         started = starting => match started {

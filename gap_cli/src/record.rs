@@ -64,17 +64,16 @@ pub async fn run(args: RecordArgs) -> u8 {
             return 1;
         }
     };
+    let Some(mut signals) = crate::stop_signals() else { return 1 };
     eprintln!("recording to {} (Ctrl-C stops)", args.output.display());
     match args.duration {
         Some(secs) => {
             tokio::select! {
                 _ = tokio::time::sleep(Duration::from_secs_f64(secs)) => {}
-                _ = tokio::signal::ctrl_c() => {}
+                _ = signals.recv() => {}
             }
         }
-        None => {
-            let _ = tokio::signal::ctrl_c().await;
-        }
+        None => signals.recv().await,
     }
     let finished = recording.finish().await;
     drop(node);

@@ -80,15 +80,9 @@ pub async fn run(args: SweepArgs) -> u8 {
     };
     let started = Instant::now();
     let workers = Arc::new(Semaphore::new(args.workers.max(1)));
+    let Some(signals) = crate::stop_signals() else { return 1 };
     let cancel = CancellationToken::new();
-    let ctrl_c = tokio::spawn({
-        let cancel = cancel.clone();
-        async move {
-            if tokio::signal::ctrl_c().await.is_ok() {
-                cancel.cancel();
-            }
-        }
-    });
+    let ctrl_c = signals.cancel_on_stop(cancel.clone(), None);
     let mut tasks = tokio::task::JoinSet::new();
     for seed in args.first_seed..args.first_seed + args.seeds {
         let task = (seed as usize) % family.task_count();

@@ -45,13 +45,11 @@ pub async fn run(args: VizArgs) -> u8 {
         }
     };
     let local = listener.local_addr().unwrap_or(addr);
+    let Some(signals) = crate::stop_signals() else { return 1 };
     // The first line of stdout is the address (tests and scripts read it).
     println!("gap viz: http://{local}/ serving {}", root.display());
     let app = api::router(root);
-    let shutdown = async {
-        let _ = tokio::signal::ctrl_c().await;
-    };
-    match axum::serve(listener, app).with_graceful_shutdown(shutdown).await {
+    match axum::serve(listener, app).with_graceful_shutdown(signals.stopped()).await {
         Ok(()) => 0,
         Err(e) => {
             eprintln!("error: the server stopped: {e}");

@@ -11,7 +11,8 @@
 //!   guards ([`GuardLimits`]);
 //! - [`ToolContext`] — what a running node sees: its id, its cancel token, sub-calls;
 //! - [`ToolError`] — the one error a tool returns; guard limits and cancellation are terminal;
-//! - [`robot_surface`] — the argument schemas of the `robot.*` tools every connector serves.
+//! - [`robot_surface`] — the argument schemas of the `robot.*` tools every connector serves;
+//! - [`stop`] — Ctrl-C and SIGTERM, the signals every gap binary stops on.
 //!
 //! The executor (`gap_executor`) dispatches graph nodes through a [`ToolRegistry`]; connectors
 //! (`gap_connector_sim`, `gap_connector_real`) and bundles register tools into it.
@@ -49,6 +50,7 @@ pub mod recording;
 pub mod registry;
 pub mod robot_surface;
 pub mod ros;
+pub mod stop;
 pub mod stream;
 pub mod testing;
 pub mod tool;

@@ -7,8 +7,9 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
+use gap_core::stop::StopSignals;
 use gap_core::world::WorldSource;
 use gap_core::{CancellationToken, ToolRegistry, Value, ValueMap};
 use indexmap::IndexMap;
@@ -456,13 +457,13 @@ async fn run_inner(args: &RunArgs, attach_sim: Option<AttachSim>, registry: Tool
         };
         let observers = recording.as_ref().map(|r| vec![r.observer.clone()]).unwrap_or_default();
         let run = Run { wf, inputs, mode, skills, trace_dir, quiet: args.quiet };
-        let ctrl_c = tokio::spawn(watch_ctrl_c(cancel.clone()));
+        let interrupts = Interrupts::watch(cancel.clone())?;
         let video = match &args.video {
             Some(path) => Some(start_video(&setup.registry, path).await?),
             None => None,
         };
-        let finished = execute(run, &setup, cancel, observers).await;
-        ctrl_c.abort();
+        let finished = execute(run, &setup, cancel, observers, Some(&interrupts)).await;
+        drop(interrupts);
         let video = match video {
             Some(path) => Some(save_video(&setup.registry, &path).await),
             None => None,
@@ -632,12 +633,14 @@ pub struct Finished {
 }
 
 /// Runs `run` against `setup` until it ends or `cancel` fires (recovery then runs); events go
-/// to the console (unless quiet), to `observers`, and with a ROS node to `/gap/events`.
+/// to the console (unless quiet), to `observers`, and with a ROS node to `/gap/events`. With
+/// `interrupts`, a second Ctrl-C finishes this run's trace before it exits.
 pub async fn execute(
     run: Run,
     setup: &Setup,
     cancel: CancellationToken,
     mut observers: Vec<Arc<dyn RunObserver>>,
+    interrupts: Option<&Interrupts>,
 ) -> Result<Finished, CliError> {
     if !run.quiet {
         observers.push(Arc::new(ConsoleObserver));
@@ -665,9 +668,10 @@ pub async fn execute(
         ..ExecutorOptions::from_env(|k| std::env::var(k).ok())
     };
     let executor = Executor::with_world(setup.registry.clone(), options, setup.world.clone());
-    let finish_on_second_cancel = tokio::spawn(finish_trace_on_exit(trace.clone()));
+    if let Some(interrupts) = interrupts {
+        interrupts.finish_on_exit(&trace);
+    }
     let outcome = executor.execute(Arc::new(run.wf), run.inputs, trace, cancel).await;
-    finish_on_second_cancel.abort();
     let task_check = check_task_success(&setup.registry).await;
     #[cfg(feature = "ros")]
     if let Some(events) = events {
@@ -684,25 +688,50 @@ pub fn run_id_of(trace_dir: Option<&Path>) -> String {
         .unwrap_or_else(|| format!("run_{}", chrono::Local::now().format("%Y%m%d_%H%M%S%.3f")))
 }
 
-/// The first Ctrl-C cancels the run (recovery runs); see [`finish_trace_on_exit`] for the second.
-async fn watch_ctrl_c(cancel: CancellationToken) {
-    if tokio::signal::ctrl_c().await.is_ok() {
-        eprintln!("interrupted: cancelling the run (recovery runs; press Ctrl-C again to exit now)");
-        cancel.cancel();
+/// Ctrl-C or SIGTERM during a run (the handlers are installed when this is made): the first
+/// cancels the run, so its recovery runs and its trace ends `cancelled`; the second finishes
+/// the trace and exits at once (130), even if a tool ignores cancellation. Dropping it stops
+/// watching.
+pub struct Interrupts {
+    trace: Arc<OnceLock<Arc<Trace>>>,
+    watcher: tokio::task::JoinHandle<()>,
+}
+
+impl Interrupts {
+    pub fn watch(cancel: CancellationToken) -> Result<Interrupts, CliError> {
+        let mut signals = StopSignals::install().map_err(|e| CliError::Failed(e.to_string()))?;
+        let trace = Arc::new(OnceLock::<Arc<Trace>>::new());
+        let watcher = tokio::spawn({
+            let trace = trace.clone();
+            async move {
+                signals.recv().await;
+                eprintln!("interrupted: cancelling the run (recovery runs; press Ctrl-C again to exit now)");
+                cancel.cancel();
+                signals.recv().await;
+                if let Some(trace) = trace.get() {
+                    trace.finish("cancelled", Some("interrupted twice"));
+                }
+                // Destructors do not run on exit: kill the policy servers' process groups here.
+                gap_policy_bridge::manager::kill_all_managed();
+                #[allow(
+                    clippy::disallowed_methods,
+                    reason = "a second Ctrl-C must stop the process even if a tool ignores cancellation"
+                )]
+                std::process::exit(130);
+            }
+        });
+        Ok(Interrupts { trace, watcher })
+    }
+
+    /// The trace a second interrupt finishes.
+    fn finish_on_exit(&self, trace: &Arc<Trace>) {
+        let _ = self.trace.set(trace.clone());
     }
 }
 
-/// A second Ctrl-C finishes the trace and exits at once, even if a tool ignores cancellation.
-async fn finish_trace_on_exit(trace: Arc<Trace>) {
-    if tokio::signal::ctrl_c().await.is_ok() && tokio::signal::ctrl_c().await.is_ok() {
-        trace.finish("cancelled", Some("interrupted twice"));
-        // Destructors do not run on exit: kill the policy servers' process groups here.
-        gap_policy_bridge::manager::kill_all_managed();
-        #[allow(
-            clippy::disallowed_methods,
-            reason = "a second Ctrl-C must stop the process even if a tool ignores cancellation"
-        )]
-        std::process::exit(130);
+impl Drop for Interrupts {
+    fn drop(&mut self) {
+        self.watcher.abort();
     }
 }
 
@@ -846,7 +875,7 @@ pub fn init_logging() {
 
 /// The `/rosout` side of [`init_logging`], attached to a run's node by [`attach_rosout`].
 #[cfg(feature = "ros")]
-static ROSOUT: std::sync::OnceLock<gap_ros::rosout::Rosout> = std::sync::OnceLock::new();
+static ROSOUT: OnceLock<gap_ros::rosout::Rosout> = OnceLock::new();
 
 /// Publishes this process's log lines on `/rosout` through `node` while the guard lives (none
 /// when logging was set up elsewhere, or `--disable-rosout-logs` was given).

@@ -189,9 +189,10 @@ pub async fn attach(
     }
     // Ctrl-C or SIGTERM while servers load: the dropped start SIGKILLs their process groups
     // (they sit in their own groups, so the terminal's SIGINT does not reach them).
+    let stop = gap_core::stop::StopSignals::install().map_err(|e| e.to_string())?;
     let manager = tokio::select! {
         started = PolicyManager::start(sources, config.options) => started.map_err(|e| e.to_string())?,
-        _ = gap_policy_bridge::replay::terminated() => {
+        _ = stop.stopped() => {
             return Err("interrupted while the policy servers were starting (they were stopped)".into());
         }
     };

@@ -143,6 +143,15 @@ fn missing_workflow_is_one_readable_line() {
 
 #[test]
 fn sigint_runs_recovery_and_leaves_a_complete_trace() {
+    stop_signal_runs_recovery_and_leaves_a_complete_trace("-INT");
+}
+
+#[test]
+fn sigterm_runs_recovery_and_leaves_a_complete_trace() {
+    stop_signal_runs_recovery_and_leaves_a_complete_trace("-TERM");
+}
+
+fn stop_signal_runs_recovery_and_leaves_a_complete_trace(signal: &str) {
     let (_b, bundle) = echo_bundle_dir();
     let wf = workflow_dir(echo_workflow("echo-tools.slow", json!({"secs": 30})), &[]);
     let trace = wf.path().join("trace");
@@ -159,7 +168,7 @@ fn sigint_runs_recovery_and_leaves_a_complete_trace() {
         std::thread::sleep(Duration::from_millis(20));
     }
     std::thread::sleep(Duration::from_millis(100));
-    Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
     let out = child.wait_with_output().unwrap();
     assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(last_line(&out).starts_with("status: cancelled"), "{}", last_line(&out));

@@ -134,26 +134,3 @@ pub async fn serve_demo_until(
     let _ = task.await;
     Ok(())
 }
-
-/// Completes on SIGTERM or SIGINT (Ctrl-C). Both handlers are installed by this call, not when
-/// the future is first polled: a `select!` whose other branch is ready at once never polls it,
-/// and a Ctrl-C after that would meet the default action and kill the process mid-teardown.
-/// Call it inside a runtime.
-pub fn terminated() -> impl std::future::Future<Output = ()> + Send + 'static {
-    use tokio::signal::unix::{SignalKind, signal};
-    let (interrupt, terminate) = (signal(SignalKind::interrupt()), signal(SignalKind::terminate()));
-    async move {
-        match (interrupt, terminate) {
-            (Ok(mut interrupt), Ok(mut terminate)) => {
-                tokio::select! {
-                    _ = interrupt.recv() => {}
-                    _ = terminate.recv() => {}
-                }
-            }
-            (Ok(mut only), Err(_)) | (Err(_), Ok(mut only)) => {
-                only.recv().await;
-            }
-            (Err(_), Err(_)) => std::future::pending().await,
-        }
-    }
-}

@@ -8,7 +8,7 @@ use std::future::Future;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use tokio::signal::unix::{Signal, SignalKind, signal};
+pub use gap_core::stop::StopSignals;
 
 use crate::rosout::Rosout;
 
@@ -64,31 +64,8 @@ where
     }
 }
 
-/// The signals that stop a node: Ctrl-C (SIGINT) and SIGTERM.
-pub struct StopSignals {
-    interrupt: Signal,
-    terminate: Signal,
-}
-
-impl StopSignals {
-    /// Installs both handlers now (a node calls it before it reports ready), so that a signal
-    /// that comes before anything awaits [`StopSignals::recv`] is kept, not met by the default
-    /// action.
-    pub fn install() -> Result<StopSignals, Failure> {
-        let install = |kind: SignalKind, name: &str| {
-            signal(kind).map_err(|e| Failure::Run(format!("installing the {name} handler: {e}")))
-        };
-        Ok(StopSignals {
-            interrupt: install(SignalKind::interrupt(), "SIGINT")?,
-            terminate: install(SignalKind::terminate(), "SIGTERM")?,
-        })
-    }
-
-    /// Resolves at the next Ctrl-C or SIGTERM.
-    pub async fn recv(&mut self) {
-        tokio::select! {
-            _ = self.interrupt.recv() => {}
-            _ = self.terminate.recv() => {}
-        }
+impl From<gap_core::stop::InstallError> for Failure {
+    fn from(e: gap_core::stop::InstallError) -> Failure {
+        Failure::Run(e.to_string())
     }
 }

@@ -189,15 +189,9 @@ async fn run_grid(args: &BenchmarkArgs, bench: &Benchmark) -> Result<u8, String>
         run_dir.display()
     ));
 
+    let signals = gap_core::stop::StopSignals::install().map_err(|e| e.to_string())?;
     let cancel = CancellationToken::new();
-    let ctrl_c = tokio::spawn({
-        let cancel = cancel.clone();
-        async move {
-            if tokio::signal::ctrl_c().await.is_ok() {
-                cancel.cancel();
-            }
-        }
-    });
+    let ctrl_c = signals.cancel_on_stop(cancel.clone(), None);
     let started = Instant::now();
     let mut results = Vec::new();
     for (cell, done) in bench.cells.iter().zip(finished) {

@@ -243,7 +243,7 @@ async fn execute_goal(
         ros: Some(node.clone().into()),
     };
     let run = Run { wf, inputs, mode, skills, trace_dir: Some(trace_dir), quiet: true };
-    cli::execute(run, &setup, cancel, vec![feedback]).await.map_err(|e| match e {
+    cli::execute(run, &setup, cancel, vec![feedback], None).await.map_err(|e| match e {
         CliError::Usage(m) | CliError::Failed(m) => GoalFailure::Setup(m),
     })
 }

@@ -7,7 +7,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use gap_policy_bridge::replay::{serve_demo_until, terminated};
+use gap_core::stop::StopSignals;
+use gap_policy_bridge::replay::serve_demo_until;
 
 #[derive(Parser)]
 #[command(about = "Serves a recorded demo episode as an openpi websocket policy")]
@@ -36,7 +37,11 @@ fn main() -> ExitCode {
         }
     };
     let addr = format!("{}:{}", args.host, args.port);
-    match runtime.block_on(async { serve_demo_until(&args.demo, &addr, args.api_key, terminated()).await }) {
+    let served = runtime.block_on(async {
+        let stop = StopSignals::install().map_err(|e| e.to_string())?;
+        serve_demo_until(&args.demo, &addr, args.api_key, stop.stopped()).await.map_err(|e| e.to_string())
+    });
+    match served {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");

@@ -19,6 +19,7 @@
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use gap_core::stop::StopSignals;
 use gap_core::{FailureKind, FnTool, NdArray, Provider, ToolDescriptor, ToolError, ToolRegistry, Value};
 use gap_ros::diagnostics::{Diagnostics, DiagnosticsOptions, Status};
 use gap_ros::lifecycle::{CallbackReturn, Lifecycle, LifecycleGate, State};
@@ -237,8 +238,9 @@ async fn run(rosout: gap_ros::rosout::Rosout) -> Result<(), Box<dyn std::error::
         let server = serve_registry(&node, registry.clone(), &[], mapping)?;
         *lock(&tools) = Tools { registry: Some(registry), server: Some(server), serving: true, calls_before: 0 };
         add_tools_status(&diagnostics, &tools, None);
+        let stop = StopSignals::install()?;
         println!("READY {}", node.fully_qualified_name());
-        tokio::signal::ctrl_c().await?;
+        stop.stopped().await;
         return Ok(());
     }
 
@@ -254,8 +256,9 @@ async fn run(rosout: gap_ros::rosout::Rosout) -> Result<(), Box<dyn std::error::
         };
         status.with("state", state).with("state id", state.id())
     });
+    let stop = StopSignals::install()?;
     println!("READY {}", node.fully_qualified_name());
-    tokio::signal::ctrl_c().await?;
+    stop.stopped().await;
     // As rclcpp's LifecycleNode on destruction: shut down unless finalized already.
     if lifecycle.state() != State::Finalized {
         let _ = lifecycle.shutdown().await;
