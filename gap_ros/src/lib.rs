@@ -4,7 +4,7 @@
 //!
 //! - [`args`]: `--ros-args` parsing (remaps, `__ns`, `__node`, `-p`, `--params-file`,
 //!   `--log-level`) and ROS 2 name resolution — pure functions;
-//! - [`node`]: [`node::GapNode`] (ros2-client `Context` + `Node`, spinner on tokio,
+//! - [`node`]: [`node::GapNode`] (ros2-client `Context` + `Node`, spinner on its own thread,
 //!   `ROS_DOMAIN_ID`, the standard parameter services), the QoS profiles in [`node::qos`]
 //!   (sensor data and its deeper publisher variant, reliable, latched, tf, clock, services,
 //!   actions), entity helpers with remapped names (publishers, subscriptions, service

@@ -54,7 +54,7 @@ pub enum NodeError {
     Entity { what: &'static str, name: String, reason: String },
     #[error("type name '{0}' is not of the form pkg/msg/Type or pkg/srv/Type")]
     BadTypeName(String),
-    #[error("a gap node needs a running tokio runtime (its spinner is a tokio task)")]
+    #[error("a gap node needs a running tokio runtime (its parameter services are tokio tasks)")]
     NoRuntime,
     #[error("parameter '{name}': {reason}")]
     Param { name: String, reason: String },
@@ -308,8 +308,8 @@ impl GapNode {
     /// Creates the node `default_name` (overridden by `__node`) in `default_namespace`
     /// (overridden by `__ns`) on domain `domain_id` (see [`domain_id_from`]), declares the
     /// command line's parameters, serves the parameter services with the service mapping of
-    /// `RMW_IMPLEMENTATION` (see [`GapNode::with_settings`]), and spawns its spinner on the
-    /// current tokio runtime.
+    /// `RMW_IMPLEMENTATION` (see [`GapNode::with_settings`]), and starts its spinner (on a thread of
+    /// its own); call it inside a tokio runtime.
     pub fn new(default_name: &str, default_namespace: &str, args: RosArgs, domain_id: u16) -> Result<Self, NodeError> {
         Self::with_parameters(default_name, default_namespace, args, domain_id, Vec::<ParamDecl>::new())
     }
@@ -387,15 +387,21 @@ impl GapNode {
             .map_err(|e| NodeError::Node { node: fq_name.clone(), reason: format!("{e:?}") })?;
         let spinner =
             node.spinner().map_err(|e| NodeError::Node { node: fq_name.clone(), reason: format!("{e:?}") })?;
+        // The spinner runs on a thread of its own, not as a tokio task: a runtime shutting down
+        // drops its tasks in any order, and a spinner dropped before its node makes the node's
+        // stop signal fail (ros2-client logs an error). On its thread it ends when the node
+        // drops, and its DDS entities go before the participant's last clone.
+        let participant = context.clone();
         let spin_name = fq_name.clone();
-        // The spinner's own DDS entities are dropped when `spin` returns, or with the task when
-        // the runtime shuts down first; either way the participant must outlive them.
-        let mut spin = KeepsParticipant { entity: Box::pin(spinner.spin()), _participant: context.clone() };
-        runtime.spawn(async move {
-            if let Err(e) = spin.entity.as_mut().await {
-                tracing::warn!("spinner of {spin_name} stopped: {e:?}");
-            }
-        });
+        std::thread::Builder::new()
+            .name("gap-spinner".into())
+            .spawn(move || {
+                if let Err(e) = futures::executor::block_on(spinner.spin()) {
+                    tracing::warn!("spinner of {spin_name} stopped: {e:?}");
+                }
+                drop(participant);
+            })
+            .map_err(|e| NodeError::Node { node: fq_name.clone(), reason: format!("starting its spinner: {e}") })?;
         let (changes, _) = tokio::sync::broadcast::channel(CHANGES_CAPACITY);
         let gap_node = GapNode {
             inner: Arc::new(Inner {

@@ -36,7 +36,7 @@ use gap_msgs::gap::{CallToolRequest, CallToolResponse, ToolCatalog, ToolInfo};
 use ros2_client::service::ServiceMapping;
 
 use crate::codec;
-use crate::node::{GapNode, NodeError, Wire, qos};
+use crate::node::{GapNode, KeepsParticipant, NodeError, Wire, qos};
 use crate::tool_server::CATALOG_TOPIC;
 
 /// Why remote tools could not be found or registered.
@@ -134,7 +134,8 @@ pub async fn discover(node: &GapNode, timeout: Duration) -> Result<Vec<ToolInfo>
 type CallClient = ros2_client::Client<Wire<CallToolRequest>, Wire<CallToolResponse>>;
 
 struct PooledClient {
-    client: CallClient,
+    /// A call's task may hold it past the node (aborted tasks drop late): see [`KeepsParticipant`].
+    client: KeepsParticipant<CallClient>,
     created: Instant,
     answered: AtomicBool,
 }
@@ -169,7 +170,7 @@ impl RemoteTool {
     }
 
     fn new_client(&self) -> Result<Arc<PooledClient>, NodeError> {
-        let client = self.node.client::<CallTool>(&self.service, self.options.mapping)?;
+        let client = self.node.keeping_participant(self.node.client::<CallTool>(&self.service, self.options.mapping)?);
         Ok(Arc::new(PooledClient { client, created: Instant::now(), answered: AtomicBool::new(false) }))
     }
 

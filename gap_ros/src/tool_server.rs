@@ -147,7 +147,8 @@ type CallServer = crate::node::KeepsParticipant<Server<Wire<CallToolRequest>, Wi
 /// goes away).
 pub struct ToolServer {
     catalog: ToolCatalog,
-    publisher: Publisher<ToolCatalog>,
+    /// The server may be dropped after its node (a task owns it): see [`crate::node::KeepsParticipant`].
+    publisher: crate::node::KeepsParticipant<Publisher<ToolCatalog>>,
     cancel: CancellationToken,
     tasks: Vec<tokio::task::JoinHandle<()>>,
     calls_served: Arc<AtomicU64>,
@@ -214,7 +215,7 @@ pub fn serve_registry(
         let served = calls_served.clone();
         tasks.push(tokio::spawn(serve_one(server, registry.clone(), info.name.clone(), cancel.clone(), served)));
     }
-    let publisher = node.publisher::<ToolCatalog>(CATALOG_TOPIC, qos::latched())?;
+    let publisher = node.keeping_participant(node.publisher::<ToolCatalog>(CATALOG_TOPIC, qos::latched())?);
     let catalog = ToolCatalog { stamp: now(), node: node.fully_qualified_name().to_string(), tools: infos };
     publisher.publish(catalog.clone()).map_err(|e| ServeError::Publish(format!("{e:?}")))?;
     tracing::info!("{} serves {} tools", catalog.node, catalog.tools.len());

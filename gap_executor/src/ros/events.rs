@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use gap_msgs::builtin_interfaces::Time;
 use gap_msgs::gap::{NodeEvent, NodeEventArray};
 use gap_msgs::std_msgs::Header;
-use gap_ros::node::{GapNode, NodeError, qos};
+use gap_ros::node::{GapNode, KeepsParticipant, NodeError, qos};
 use tokio::sync::{mpsc, oneshot};
 
 use crate::trace::{Event, RunObserver, epoch_secs};
@@ -37,7 +37,8 @@ pub struct EventPublisher {
 impl EventPublisher {
     /// Creates the publisher of run `run_id` on `node`; its task runs on the current runtime.
     pub fn start(node: &GapNode, run_id: &str) -> Result<Self, NodeError> {
-        let publisher = node.publisher::<NodeEventArray>(EVENTS_TOPIC, qos::events())?;
+        // The task may be dropped after the node (at exit): see [`KeepsParticipant`].
+        let publisher = node.keeping_participant(node.publisher::<NodeEventArray>(EVENTS_TOPIC, qos::events())?);
         let (tx, rx) = mpsc::channel(EVENT_BUFFER);
         let sim_clock = node.uses_sim_time().then(|| node.clone());
         tokio::spawn(publish_loop(publisher, run_id.to_string(), sim_clock.clone(), rx));
@@ -68,7 +69,7 @@ impl RunObserver for EventPublisher {
 pub use crate::recording::node_event;
 
 async fn publish_loop(
-    publisher: ros2_client::Publisher<NodeEventArray>,
+    publisher: KeepsParticipant<ros2_client::Publisher<NodeEventArray>>,
     run_id: String,
     sim_clock: Option<GapNode>,
     mut rx: mpsc::Receiver<Item>,
