@@ -50,12 +50,7 @@ async fn run(rosout: gap_ros::rosout::Rosout) -> Result<(), Failure> {
         Diagnostics::start(&node, diagnostics_options).map_err(|e| Failure::Run(format!("/diagnostics: {e}")))?;
     add_executor_status(&diagnostics, &stats);
     let shutdown = CancellationToken::new();
-    let mut signals = StopSignals::install()?;
-    let stop = shutdown.clone();
-    tokio::spawn(async move {
-        signals.recv().await;
-        stop.cancel();
-    });
+    StopSignals::install()?.cancel_on_stop(shutdown.clone(), None);
     eprintln!(
         "executor_node: serving {} as {} (traces under {})",
         node.resolve(ACTION_NAME).unwrap_or_else(|_| ACTION_NAME.into()),
